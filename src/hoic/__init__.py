@@ -1,0 +1,3 @@
+"""hoic: physically plausible hand-object interaction from noisy kinematic tracking."""
+
+__version__ = "0.1.0"

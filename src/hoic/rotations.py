@@ -1,0 +1,149 @@
+"""The only rotation code in hoic. Quaternions are (w, x, y, z), scalar first, unit norm.
+
+Every function is vectorised over leading dimensions: a quaternion array has shape (..., 4) and a
+rotation-matrix array (..., 3, 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def quat_normalize(quat: ArrayLike) -> FloatArray:
+    """Returns unit quaternions with non-negative w (the same rotations).
+
+    Args:
+        quat: Quaternions, shape (..., 4), any non-zero norm.
+    """
+    q = np.asarray(quat, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(q[..., :1] < 0.0, -q, q)
+
+
+def quat_conjugate(quat: ArrayLike) -> FloatArray:
+    """Returns the conjugate (the inverse of a unit quaternion), shape (..., 4)."""
+    q = np.array(quat, dtype=np.float64)
+    q[..., 1:] *= -1.0
+    return q
+
+
+def quat_multiply(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Returns the Hamilton product a ⊗ b (apply b first, then a), shape (..., 4)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_to_matrix(quat: ArrayLike) -> FloatArray:
+    """Returns rotation matrices, shape (..., 3, 3), of unit quaternions (..., 4)."""
+    w, x, y, z = np.moveaxis(np.asarray(quat, dtype=np.float64), -1, 0)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
+
+
+def matrix_to_quat(matrix: ArrayLike) -> FloatArray:
+    """Returns unit quaternions (..., 4) with w ≥ 0 of rotation matrices (..., 3, 3).
+
+    Uses the numerically stable branch (largest diagonal term) per matrix.
+    """
+    m = np.asarray(matrix, dtype=np.float64)
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    candidates = np.stack(
+        [
+            np.stack(
+                [
+                    1 + trace,
+                    m[..., 2, 1] - m[..., 1, 2],
+                    m[..., 0, 2] - m[..., 2, 0],
+                    m[..., 1, 0] - m[..., 0, 1],
+                ],
+                -1,
+            ),
+            np.stack(
+                [
+                    m[..., 2, 1] - m[..., 1, 2],
+                    1 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2],
+                    m[..., 0, 1] + m[..., 1, 0],
+                    m[..., 0, 2] + m[..., 2, 0],
+                ],
+                -1,
+            ),
+            np.stack(
+                [
+                    m[..., 0, 2] - m[..., 2, 0],
+                    m[..., 0, 1] + m[..., 1, 0],
+                    1 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2],
+                    m[..., 1, 2] + m[..., 2, 1],
+                ],
+                -1,
+            ),
+            np.stack(
+                [
+                    m[..., 1, 0] - m[..., 0, 1],
+                    m[..., 0, 2] + m[..., 2, 0],
+                    m[..., 1, 2] + m[..., 2, 1],
+                    1 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2],
+                ],
+                -1,
+            ),
+        ],
+        axis=-2,
+    )
+    pivots = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1)
+    best = np.argmax(pivots, axis=-1)
+    q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    return quat_normalize(q)
+
+
+def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
+    """Returns the rotation by `angle` (rad, shape (...)) about unit `axis` (..., 3)."""
+    axis = np.asarray(axis, dtype=np.float64)
+    half = 0.5 * np.asarray(angle, dtype=np.float64)[..., None]
+    return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
+
+
+def quat_angle(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Returns the angle (rad, in [0, π]) of the rotation that takes b to a, shape (...)."""
+    dot = np.abs(np.sum(quat_normalize(a) * quat_normalize(b), axis=-1))
+    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+def zxy_angles_from_quat(quat: ArrayLike) -> FloatArray:
+    """Returns intrinsic z-x-y angles (a, b, c) with R = Rz(a) · Rx(b) · Ry(c), shape (..., 3).
+
+    a and c lie in (−π, π], b in [−π/2, π/2]. The decomposition is singular where cos b = 0,
+    i.e. where the rotated y axis is vertical.
+    """
+    r = quat_to_matrix(quat)
+    b = np.arcsin(np.clip(r[..., 2, 1], -1.0, 1.0))
+    a = np.arctan2(-r[..., 0, 1], r[..., 1, 1])
+    c = np.arctan2(-r[..., 2, 0], r[..., 2, 2])
+    return np.stack([a, b, c], axis=-1)
+
+
+def quat_from_zxy_angles(angles: ArrayLike) -> FloatArray:
+    """Returns the quaternion of R = Rz(a) · Rx(b) · Ry(c) for angles (..., 3) in rad."""
+    angles = np.asarray(angles, dtype=np.float64)
+    z = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), angles[..., 0])
+    x = quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), angles[..., 1])
+    y = quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), angles[..., 2])
+    return quat_normalize(quat_multiply(quat_multiply(z, x), y))
