@@ -1,0 +1,42 @@
+# The two set-up commands on a fresh machine: `make demo` and `make test`.
+# Both create .venv if missing, install hoic into it, and install the Debian packages for
+# offscreen EGL rendering when running as root. Safe to repeat.
+
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.hoic-installed
+
+.PHONY: demo test test-all lint format system-deps clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+system-deps:
+	@sh scripts/install-system-deps.sh
+
+demo: system-deps $(STAMP)
+	MUJOCO_GL=egl $(BIN)/hoic demo --out demo-output
+
+test: system-deps $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	MUJOCO_GL=egl $(BIN)/python -m pytest
+
+test-all: system-deps $(STAMP)
+	MUJOCO_GL=egl $(BIN)/python -m pytest -m ''
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+
+format: $(STAMP)
+	$(BIN)/ruff format src tests benchmarks
+	$(BIN)/ruff check --fix src tests benchmarks
+
+clean:
+	rm -rf $(VENV) demo-output .pytest_cache .ruff_cache

@@ -1,0 +1,147 @@
+"""The `hoic` command. Each sub-command builds its inputs and calls one library function.
+
+Library modules are imported inside the command functions, so that `hoic --help` is fast and
+``MUJOCO_GL`` is set before mujoco is first imported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from hoic import __version__
+from hoic.errors import HoicError
+
+
+def _assets_hand(args: argparse.Namespace) -> None:
+    from hoic.assets.hand import build_hand_spec
+    from hoic.io_utils import write_text_atomic
+
+    spec = build_hand_spec()
+    spec.compile()
+    write_text_atomic(args.out, spec.to_xml())
+    print(f"wrote {args.out} (26-DoF hand, MJCF)")
+
+
+def _assets_import(args: argparse.Namespace) -> None:
+    from hoic.assets.importer import import_mesh
+
+    result = import_mesh(
+        args.mesh, name=args.name, mass=args.mass, scale=args.scale, units=args.units
+    )
+    asset = result.asset
+    extents_mm = " × ".join(f"{1000 * e:.1f}" for e in asset.extents)
+    cache = "cache hit" if result.cache_hit else "decomposed with CoACD"
+    print(
+        f"imported {asset.name!r}: {extents_mm} mm, {asset.mass:g} kg, "
+        f"{len(asset.convex_parts)} convex parts ({cache}) -> {result.object_dir}"
+    )
+
+
+def _assets_list(args: argparse.Namespace) -> None:
+    from hoic.assets.library import format_object_table, list_objects
+
+    print(format_object_table(list_objects()))
+
+
+def _data_validate(args: argparse.Namespace) -> None:
+    from hoic.data import load_sequence, summarize
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sequence = load_sequence(args.file)
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    print(summarize(sequence))
+
+
+def _scene(args: argparse.Namespace) -> None:
+    from hoic.render.offscreen import render_png
+    from hoic.scene import build_scene
+
+    path = render_png(build_scene(args.object), args.png)
+    print(f"wrote {path}")
+
+
+def _demo(args: argparse.Namespace) -> None:
+    from hoic.demo import run_demo
+
+    for line in run_demo(Path(args.out)):
+        print(line)
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hoic",
+        description="Physically plausible hand-object motion from noisy kinematic tracking.",
+    )
+    parser.add_argument("--version", action="version", version=f"hoic {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(
+        group: argparse._SubParsersAction, name: str, handler: Callable, help_text: str
+    ) -> argparse.ArgumentParser:
+        sub = group.add_parser(name, help=help_text, description=help_text)
+        sub.set_defaults(handler=handler)
+        return sub
+
+    assets = commands.add_parser("assets", help="hand and object assets")
+    assets_commands = assets.add_subparsers(dest="assets_command", required=True, metavar="ACTION")
+    hand = add(assets_commands, "hand", _assets_hand, "write the 26-DoF hand as MJCF")
+    hand.add_argument("--out", required=True, type=Path, help="output .xml file")
+    imp = add(
+        assets_commands,
+        "import",
+        _assets_import,
+        "import an OBJ/STL/PLY mesh as an object (repair, inertia, CoACD convex decomposition)",
+    )
+    imp.add_argument("mesh", type=Path, help="mesh file (.obj, .stl, .ply)")
+    imp.add_argument("--name", required=True, help="object name, e.g. mug (lowercase, digits, _)")
+    imp.add_argument("--mass", required=True, type=float, help="object mass in kg")
+    imp.add_argument("--scale", type=float, default=1.0, help="uniform scale after units")
+    imp.add_argument(
+        "--units", choices=("m", "mm"), default="m", help="length unit of the mesh file"
+    )
+    add(assets_commands, "list", _assets_list, "list built-in and imported objects")
+
+    data = commands.add_parser("data", help="sequence files (hoic.sequence/1)")
+    data_commands = data.add_subparsers(dest="data_command", required=True, metavar="ACTION")
+    validate = add(
+        data_commands, "validate", _data_validate, "check a sequence file and print a summary"
+    )
+    validate.add_argument("file", type=Path, help="sequence .npz file")
+
+    scene = add(commands, "scene", _scene, "render the scene of an object offscreen to a PNG")
+    scene.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
+    scene.add_argument("--png", required=True, type=Path, help="output .png file")
+
+    demo = add(commands, "demo", _demo, "run the demonstration on the bundled data")
+    demo.add_argument("--out", default="demo-output", help="output folder")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Runs the `hoic` command; returns the exit status."""
+    # Offscreen rendering without a display; must happen before mujoco is imported.
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    args = _build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        args.handler(args)
+    except HoicError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

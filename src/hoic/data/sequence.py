@@ -1,0 +1,160 @@
+"""The in-memory form of one `hoic.sequence/1` sequence.
+
+A `Sequence` is normally obtained from `hoic.data.validate_sequence` or `hoic.data.load_sequence`,
+which check every field and return read-only arrays, so that a validated sequence stays valid (copy
+an array before changing it). The constructor itself checks nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hoic.constants import FORMAT, NUM_FINGER_JOINTS
+from hoic.errors import SequenceError
+
+POSE_FIELDS: tuple[str, ...] = (
+    "hand_root_pos",
+    "hand_root_quat",
+    "hand_joints",
+    "obj_pos",
+    "obj_quat",
+)
+"""The required per-frame fields, in the order they are checked; each may have a ``gt_`` twin."""
+
+POSE_WIDTHS: dict[str, int] = {
+    "hand_root_pos": 3,
+    "hand_root_quat": 4,
+    "hand_joints": NUM_FINGER_JOINTS,
+    "obj_pos": 3,
+    "obj_quat": 4,
+}
+"""Second dimension of each pose field: (T, width)."""
+
+GT_PREFIX = "gt_"
+
+EXTRA_WIDTHS: dict[str, int | None] = {
+    "compensation_force": 3,
+    "compensation_torque": 3,
+    "residual_force": 3,
+    "residual_torque": 3,
+    "num_contacts": None,
+}
+"""Per-frame fields of refined outputs: (T, width), or (T,) where the width is ``None``.
+
+Forces are in N and torques in N·m, world frame; ``num_contacts`` is an integer count.
+"""
+
+CAMERA_FIELDS: tuple[str, ...] = ("camera_K", "camera_T_cw", "image_size")
+
+
+@dataclass(frozen=True, eq=False)
+class Sequence:
+    """One hand-object sequence of T frames.
+
+    Attributes:
+        fps: Frame rate (Hz), finite and positive.
+        object: Object asset name (built-in or imported).
+        hand_root_pos: Hand root position (m, world frame), shape (T, 3), float64.
+        hand_root_quat: Hand root orientation, unit quaternions wxyz (world frame), shape (T, 4).
+        hand_joints: Finger angles (rad) in `hoic.constants.HAND_JOINTS` order, shape (T, 20).
+        obj_pos: Object body origin (m, world frame), shape (T, 3).
+        obj_quat: Object orientation, unit quaternions wxyz, shape (T, 4).
+        valid: False where the tracker lost the frame, shape (T,) bool; ``None`` means all valid.
+        gt: Ground truth of the pose fields, keyed by the base name (``"obj_pos"``, not
+            ``"gt_obj_pos"``), same shapes; for evaluation only.
+        camera_K: OpenCV intrinsics, shape (3, 3), or ``None``.
+        camera_T_cw: World-to-camera transform, shape (4, 4), or ``None``.
+        image_size: Image (width, height) in px, shape (2,) int64, or ``None``.
+        meta: Free-form JSON object (source, generator, seed, tracker settings).
+        extras: Per-frame outputs of refinement, keyed by name (see `EXTRA_WIDTHS`).
+    """
+
+    fps: float
+    object: str
+    hand_root_pos: NDArray[np.float64]
+    hand_root_quat: NDArray[np.float64]
+    hand_joints: NDArray[np.float64]
+    obj_pos: NDArray[np.float64]
+    obj_quat: NDArray[np.float64]
+    valid: NDArray[np.bool_] | None = None
+    gt: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    camera_K: NDArray[np.float64] | None = None  # noqa: N815 (the file's key)
+    camera_T_cw: NDArray[np.float64] | None = None  # noqa: N815 (the file's key)
+    image_size: NDArray[np.int64] | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+    extras: dict[str, NDArray[Any]] = field(default_factory=dict)
+
+    @property
+    def num_frames(self) -> int:
+        """Number of frames T."""
+        return int(self.hand_root_pos.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Time from the first to the last frame (s): (T − 1) / fps."""
+        return (self.num_frames - 1) / self.fps
+
+    @property
+    def has_ground_truth(self) -> bool:
+        """Whether any ``gt_*`` field is present."""
+        return bool(self.gt)
+
+    @property
+    def valid_mask(self) -> NDArray[np.bool_]:
+        """Per-frame validity, shape (T,) bool; all true when the file has no ``valid``."""
+        if self.valid is None:
+            return np.ones(self.num_frames, dtype=bool)
+        return self.valid
+
+    def to_arrays(self) -> dict[str, Any]:
+        """Returns the file's key-value form, including ``format``; ``meta`` as a JSON string.
+
+        Raises:
+            SequenceError: ``meta`` cannot be written as JSON.
+        """
+        arrays: dict[str, Any] = {
+            "format": np.str_(FORMAT),
+            "fps": np.float64(self.fps),
+            "object": np.str_(self.object),
+        }
+        arrays.update({name: getattr(self, name) for name in POSE_FIELDS})
+        arrays.update({GT_PREFIX + name: value for name, value in self.gt.items()})
+        optional = {name: getattr(self, name) for name in ("valid", *CAMERA_FIELDS)}
+        arrays.update({name: value for name, value in optional.items() if value is not None})
+        if self.meta:
+            try:
+                arrays["meta"] = np.str_(json.dumps(self.meta, sort_keys=True))
+            except (TypeError, ValueError) as exc:
+                raise SequenceError(
+                    "meta", f"cannot be written as JSON ({exc})", "keep only JSON types in meta"
+                ) from None
+        arrays.update(self.extras)
+        return arrays
+
+    def slice_frames(self, start: int | None = None, stop: int | None = None) -> Sequence:
+        """Returns frames ``start:stop`` (Python slice rules) as a new sequence.
+
+        Raises:
+            SequenceError: The slice holds fewer than 2 frames.
+        """
+        frames = slice(start, stop)
+        count = len(range(*frames.indices(self.num_frames)))
+        if count < 2:
+            raise SequenceError(
+                "frames",
+                f"slice {start}:{stop} of {self.num_frames} frames holds {count}",
+                "choose a range of at least 2 frames",
+            )
+        return dataclasses.replace(
+            self,
+            **{name: getattr(self, name)[frames] for name in POSE_FIELDS},
+            valid=None if self.valid is None else self.valid[frames],
+            gt={name: value[frames] for name, value in self.gt.items()},
+            extras={name: value[frames] for name, value in self.extras.items()},
+        )

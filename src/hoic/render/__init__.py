@@ -1,0 +1,1 @@
+"""Offscreen rendering of scenes (EGL on machines without a display)."""

@@ -1,0 +1,22 @@
+"""Shared test fixtures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def hoic_cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One cache folder for the whole run, so each convex decomposition is computed once."""
+    return tmp_path_factory.mktemp("hoic-cache")
+
+
+@pytest.fixture(autouse=True)
+def _isolated_hoic_dirs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, hoic_cache_dir: Path
+) -> None:
+    """Points the user data folder at a fresh folder per test and the cache at the run's one."""
+    monkeypatch.setenv("HOIC_DATA_DIR", str(tmp_path / "hoic-data"))
+    monkeypatch.setenv("HOIC_CACHE_DIR", str(hoic_cache_dir))

@@ -1,0 +1,51 @@
+"""The rotation module against MuJoCo's own quaternion functions."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from hoic import rotations as R
+
+
+def _random_quats(n: int = 500) -> np.ndarray:
+    return R.quat_normalize(np.random.default_rng(1).normal(size=(n, 4)))
+
+
+def test_matrix_and_product_agree_with_mujoco():
+    quats = _random_quats()
+    for a, b in zip(quats[:100], quats[100:200], strict=True):
+        expected_mat = np.zeros(9)
+        mujoco.mju_quat2Mat(expected_mat, a)
+        np.testing.assert_allclose(R.quat_to_matrix(a).ravel(), expected_mat, atol=1e-12)
+        expected_product = np.zeros(4)
+        mujoco.mju_mulQuat(expected_product, a, b)
+        np.testing.assert_allclose(R.quat_multiply(a, b), expected_product, atol=1e-12)
+
+
+def test_round_trips():
+    quats = _random_quats()
+    np.testing.assert_allclose(R.matrix_to_quat(R.quat_to_matrix(quats)), quats, atol=1e-12)
+    np.testing.assert_allclose(
+        R.quat_from_zxy_angles(R.zxy_angles_from_quat(quats)), quats, atol=1e-9
+    )
+    identity = R.quat_multiply(quats, R.quat_conjugate(quats))
+    np.testing.assert_allclose(
+        R.quat_normalize(identity), np.tile([1.0, 0, 0, 0], (500, 1)), atol=1e-12
+    )
+
+
+def test_zxy_angles_compose_in_order():
+    a, b, c = 0.4, -0.3, 1.1
+    rz = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), a)
+    rx = R.quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), b)
+    ry = R.quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), c)
+    expected = R.quat_normalize(R.quat_multiply(R.quat_multiply(rz, rx), ry))
+    np.testing.assert_allclose(R.quat_from_zxy_angles([a, b, c]), expected, atol=1e-12)
+    np.testing.assert_allclose(R.zxy_angles_from_quat(expected), [a, b, c], atol=1e-12)
+
+
+def test_quat_angle():
+    q = R.quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), 0.7)
+    assert abs(R.quat_angle(q, [1.0, 0.0, 0.0, 0.0]) - 0.7) < 1e-9
+    assert abs(R.quat_angle(q, -q)) < 1e-6
