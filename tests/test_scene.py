@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from hoic import constants as C
+from hoic.config import HandConfig, PDGains, SceneConfig
 from hoic.rotations import quat_angle, quat_from_zxy_angles, quat_normalize
 from hoic.scene import HandObjectState, build_scene, read_state, set_state
 
@@ -87,17 +88,46 @@ def test_two_seconds_of_random_targets_raise_no_warnings(scene):
     assert np.isfinite(data.qpos).all()
 
 
-def test_grasp_contacts_are_shallow():
-    """A scripted grasp presses the fingers into the box by well under a millimetre."""
-    from hoic.demo import scripted_grasp
+def _depths_mm(scene, geom_ids) -> list[float]:
+    data = scene.data
+    return [
+        -1000.0 * c.dist
+        for c in data.contact[: data.ncon]
+        if c.geom1 in geom_ids or c.geom2 in geom_ids
+    ]
 
-    box = build_scene("box")
-    result = scripted_grasp(box)
-    assert result.warnings == 0
-    assert result.hand_contacts >= 3
-    assert result.lift > 0.05
-    depths = [-c.dist for c in box.data.contact[: box.data.ncon]]
-    assert max(depths) < 1.5e-3
+
+def test_contacts_are_stiff():
+    """A resting object and a finger pressing with its full torque barely penetrate."""
+    # A stiff root, so that the pressing finger does not simply push the hand up.
+    stiff_root = HandConfig(
+        slide_gains=PDGains(5000.0, 200.0, 500.0), wrist_gains=PDGains(500.0, 20.0, 100.0)
+    )
+    scene = build_scene("box", SceneConfig(hand=stiff_root))
+    lying = quat_from_zxy_angles([0.0, 0.0, np.pi / 2])
+    table = scene.config.table_height
+    thumb_up = [-1.0, 1.0, -0.9, 0.0]
+    set_state(
+        scene,
+        HandObjectState(
+            hand_root_pos=np.array([0.0, 0.0, table + 0.06]),
+            hand_root_quat=np.array([1.0, 0.0, 0.0, 0.0]),
+            hand_joints=np.r_[np.zeros(16), thumb_up],
+            obj_pos=np.array([0.25, 0.0, table + 0.0165]),
+            obj_quat=lying,
+        ),
+    )
+    index_mcp = scene.index.actuators[C.HAND_DOFS.index("index_mcp")]
+    scene.data.ctrl[index_mcp] = C.HAND_JOINT_RANGES["index_mcp"][1]
+    mujoco.mj_step(scene.model, scene.data, nstep=450)
+    index_geoms = [scene.model.geom(f"index_{s}").id for s in C.SEGMENTS]
+    object_depths = _depths_mm(scene, scene.index.object_geoms.tolist())
+    finger_depths = _depths_mm(scene, index_geoms)
+    assert len(object_depths) >= 3 and len(finger_depths) >= 1
+    assert max(object_depths) < 0.1
+    assert abs(scene.data.actuator_force[index_mcp]) > 0.7  # N·m, most of its 1 N·m limit
+    assert max(finger_depths) < 0.5
+    assert [w.number for w in scene.data.warning] == [0] * len(scene.data.warning)
 
 
 def test_camera_matches_the_tracker_intrinsics(scene):

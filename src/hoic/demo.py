@@ -21,17 +21,21 @@ from hoic.scene import HandObjectState, Scene, build_scene, set_state
 
 logger = logging.getLogger(__name__)
 
-# Target finger angles of the closed grasp (rad), `constants.HAND_JOINTS` order per finger:
-# abduction, then the three flexion joints. Beyond the contact pose, so the PD servos squeeze.
+# The grasp: hand pose relative to the object lying on the table, thumb pre-shape, closed-hand
+# finger targets (beyond the contact pose, so that the servos squeeze), all rad in
+# `constants.HAND_JOINTS` order per finger (abduction, then three flexion joints). Found by a
+# small random search over these values that maximised the banana's lift with < 2 mm slip.
+_ROOT_OFFSET = np.array([0.027, -0.08, 0.047])
+_PRESHAPE_THUMB = (-0.07, 0.91, -0.88, -0.78)
 _GRASP_TARGETS: dict[str, tuple[float, float, float, float]] = {
-    "index": (0.0, 1.2, 1.3, 1.0),
-    "middle": (0.0, 1.2, 1.3, 1.0),
-    "ring": (0.0, 1.2, 1.3, 1.0),
-    "little": (0.0, 1.2, 1.3, 1.0),
-    "thumb": (-0.6, 0.9, -0.3, -0.3),
+    "index": (0.0, 0.89, 1.09, 1.0),
+    "middle": (0.0, 0.89, 1.09, 1.0),
+    "ring": (0.0, 0.89, 1.09, 1.0),
+    "little": (0.0, 0.89, 1.09, 1.0),
+    "thumb": (-0.6, -0.36, -0.24, -0.64),
 }
-_PRESHAPE_THUMB = (-0.9, 0.2, -0.2, 0.0)
-_ROOT_OFFSET = np.array([0.01, -0.085, 0.055])
+_LIFT = 0.15
+"""Height the hand's root target rises after closing (m)."""
 
 
 @dataclass(frozen=True)
@@ -70,7 +74,7 @@ def _step_towards(scene: Scene, target: np.ndarray, seconds: float) -> None:
 
 
 def scripted_grasp(scene: Scene) -> GraspResult:
-    """Grasps the object lying on the table from above, lifts it 8 cm and holds it.
+    """Grasps the object lying on the table from above, lifts it 15 cm and holds it.
 
     Args:
         scene: A scene built with a table; the object is placed on it.
@@ -96,7 +100,7 @@ def scripted_grasp(scene: Scene) -> GraspResult:
     _step_towards(scene, target, 0.2)
     target[6:] = np.concatenate([_GRASP_TARGETS[f] for f in C.FINGERS])
     _step_towards(scene, target, 0.6)
-    target[2] += 0.08
+    target[2] += _LIFT
     _step_towards(scene, target, 0.6)
     _step_towards(scene, target, 0.3)
     return GraspResult(

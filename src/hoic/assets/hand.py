@@ -39,6 +39,7 @@ STATIC_COLLISION_BIT = 4
 """contype/conaffinity bits: the hand touches objects and static geometry, never itself (except
 through the explicit self-collision pairs)."""
 
+HAND_MATERIAL = "hand"
 HAND_RGBA = (0.87, 0.72, 0.62, 1.0)
 
 WELL_CONDITIONED_ELEVATION = math.radians(60.0)
@@ -117,7 +118,7 @@ def _add_palm(spec: mujoco.MjSpec, config: HandConfig) -> mujoco.MjsBody:
             size=[h * MM for h in PALM_BOX_HALF_SIZE],
             pos=[c * MM for c in centre],
             mass=config.palm_mass / len(C.PALM_GEOMS),
-            rgba=HAND_RGBA,
+            material=HAND_MATERIAL,
         )
         _set_hand_collision(geom, config.contact)
     return palm
@@ -163,7 +164,7 @@ def _add_finger(
             fromto=[0.0, 0.0, 0.0, 0.0, length, 0.0],
             size=[geom_data.radii[i] * MM, 0.0, 0.0],
             mass=masses[name],
-            rgba=HAND_RGBA,
+            material=HAND_MATERIAL,
         )
         _set_hand_collision(geom, config.contact)
         parent = body
@@ -189,6 +190,7 @@ def self_collision_pairs() -> list[tuple[str, str]]:
 
 def add_hand(spec: mujoco.MjSpec, config: HandConfig) -> None:
     """Adds the hand (bodies, joints, geoms, tip sites, actuators, self-collision) to `spec`."""
+    spec.add_material(name=HAND_MATERIAL, rgba=HAND_RGBA, specular=0.1, shininess=0.2)
     palm = _add_palm(spec, config)
     masses = _segment_masses(config.finger_mass)
     for finger in C.FINGERS:

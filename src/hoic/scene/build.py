@@ -138,16 +138,17 @@ def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, config: SceneConfig) ->
 
 
 def _add_table(spec: mujoco.MjSpec, config: SceneConfig) -> None:
+    """A solid block from the floor to the table top: thin slabs let deep contacts tunnel."""
     if config.table_height is None:
         return
-    thickness = 0.02
+    half_height = config.table_height / 2
     x, y, _ = config.workspace
     geom = spec.worldbody.add_geom(
         name=C.TABLE_GEOM,
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.4, 0.3, thickness / 2],
-        pos=[x, y + 0.1, config.table_height - thickness / 2],
-        rgba=(0.55, 0.42, 0.30, 1.0),
+        size=[0.4, 0.3, half_height],
+        pos=[x, y + 0.1, half_height],
+        rgba=(0.68, 0.55, 0.42, 1.0),
         contype=STATIC_COLLISION_BIT,
         conaffinity=HAND_COLLISION_BIT | OBJECT_COLLISION_BIT,
     )
@@ -168,11 +169,26 @@ def _add_camera_and_lights(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     spec.visual.global_.offheight = max(camera.height, 480)
     # Offscreen rendering on the CPU: no multisampling (shadows are off in the renderer).
     spec.visual.quality.offsamples = 0
-    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    spec.visual.headlight.diffuse = [0.35, 0.35, 0.35]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.75, 0.82, 0.9],
+        rgb2=[0.25, 0.3, 0.38],
+        width=256,
+        height=256,
+    )
     x, y, z = config.workspace
     spec.worldbody.add_light(
-        name="key", pos=[x - 0.3, y - 0.6, z + 0.8], dir=[0.3, 0.6, -0.8], castshadow=False
+        name="key",
+        pos=[x - 0.3, y - 0.6, z + 0.8],
+        dir=[0.3, 0.6, -0.8],
+        diffuse=[0.45, 0.45, 0.45],
+        specular=[0.1, 0.1, 0.1],
+        castshadow=False,
     )
 
 
