@@ -159,15 +159,12 @@ def read_record(name: str) -> dict[str, Any]:
     return record
 
 
-def load_imported(
-    name: str,
-    config: DecompositionConfig = DecompositionConfig(),  # noqa: B008 (frozen dataclass)
-) -> ObjectAsset:
+def load_imported(name: str, config: DecompositionConfig | None = None) -> ObjectAsset:
     """Loads an imported object, with convex parts from the decomposition cache.
 
     Args:
         name: Name the object was imported under.
-        config: Decomposition parameters.
+        config: Decomposition parameters; None means those recorded at import.
 
     Raises:
         AssetError: If the object's files are missing or unreadable.
@@ -180,6 +177,8 @@ def load_imported(
             faces = np.asarray(data["faces"], dtype=np.int64)
         mass = float(record["mass"])
         source = str(record["source_sha256"])
+        if config is None:
+            config = DecompositionConfig(**record["decomposition_parameters"])
     except (OSError, EOFError, KeyError, TypeError, ValueError, zipfile.BadZipFile) as error:
         raise AssetError(
             f"object {name!r}: {path} is unreadable ({error}). Fix: import the mesh again with "

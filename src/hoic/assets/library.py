@@ -46,15 +46,13 @@ class ObjectInfo:
     collision: str
 
 
-def load_object(
-    name: str,
-    config: DecompositionConfig = DecompositionConfig(),  # noqa: B008 (frozen dataclass)
-) -> ObjectAsset:
+def load_object(name: str, config: DecompositionConfig | None = None) -> ObjectAsset:
     """Loads a built-in or imported object; convex parts come from the decomposition cache.
 
     Args:
         name: Object name, see `hoic.paths.known_object_names`.
-        config: Decomposition parameters (unused for the primitive box).
+        config: Decomposition parameters (unused for the primitive box); None means the
+            defaults for built-ins and the parameters recorded at import for imported objects.
 
     Raises:
         AssetError: If no object has this name, or its files are unreadable.
@@ -64,7 +62,9 @@ def load_object(
         mass = BUILTIN_MASSES[name]
         if name in _PRIMITIVE_BOXES:
             return box_asset(name, mesh, mass, source="builtin")
-        parts = decompose.decompose(mesh.vertices, mesh.faces, config).parts
+        parts = decompose.decompose(
+            mesh.vertices, mesh.faces, config or DecompositionConfig()
+        ).parts
         return mesh_asset(name, mesh, mass, parts, source="builtin")
     if name in imported_object_names():
         return importer.load_imported(name, config)
