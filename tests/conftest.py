@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def hoic_cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One cache folder for the whole run, so each convex decomposition is computed once."""
     return tmp_path_factory.mktemp("hoic-cache")

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import trimesh
 
+from hoic.assets.catalog import format_object_table, list_objects, load_object
 from hoic.assets.decompose import entry_dir
 from hoic.assets.importer import import_mesh, load_imported
-from hoic.assets.library import format_object_table, list_objects, load_object
 from hoic.assets.meshes import banana_mesh
 from hoic.assets.objects import box_inertia
 from hoic.errors import AssetError

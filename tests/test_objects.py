@@ -11,8 +11,8 @@ import pytest
 import trimesh
 
 from hoic.assets import decompose as decompose_module
+from hoic.assets.catalog import format_object_table, list_objects, load_object
 from hoic.assets.decompose import cache_key, decompose, entry_dir
-from hoic.assets.library import format_object_table, list_objects, load_object
 from hoic.assets.meshes import banana_mesh, bottle_mesh, box_mesh
 from hoic.assets.objects import box_inertia, mesh_mass_properties
 from hoic.config import DecompositionConfig

@@ -44,7 +44,7 @@ def _assets_import(args: argparse.Namespace) -> None:
 
 
 def _assets_list(args: argparse.Namespace) -> None:
-    from hoic.assets.library import format_object_table, list_objects
+    from hoic.assets.catalog import format_object_table, list_objects
 
     print(format_object_table(list_objects()))
 
@@ -139,6 +139,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.handler(args)
     except HoicError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # an output that cannot be written, a full disk
+        print(f"error: {err.strerror or err}: {err.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
     return 0
 

@@ -1,4 +1,4 @@
 """Assets: the hand model, the built-in objects, mesh import and the convex-decomposition cache.
 
-Import the submodules directly (e.g. `hoic.assets.library`); this package imports nothing heavy.
+Import the submodules directly (e.g. `hoic.assets.catalog`); this package imports nothing heavy.
 """

@@ -230,13 +230,16 @@ def _hull_parts(
     parts = []
     for index, (part_vertices, _) in enumerate(raw_parts):
         try:
-            hull = trimesh.convex.convex_hull(part_vertices)
+            # A flat hull has zero volume; trimesh divides by it while orienting the faces.
+            with np.errstate(divide="ignore", invalid="ignore"):
+                hull = trimesh.convex.convex_hull(part_vertices)
+                volume = hull.volume
         except (QhullError, ValueError):
             logger.info("dropped CoACD part %d: its points span no volume", index)
             continue
-        if not hull.volume > min_volume:
+        if not volume > min_volume:
             logger.info(
-                "dropped CoACD part %d: hull volume %.3g m³ is a sliver", index, hull.volume
+                "dropped CoACD part %d: hull volume %.3g m³ is a sliver", index, volume
             )
             continue
         parts.append(

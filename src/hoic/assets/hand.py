@@ -65,7 +65,8 @@ def _segment_masses(finger_mass: float) -> dict[str, float]:
     return {name: finger_mass * v / total for name, v in volumes.items()}
 
 
-def _apply_contact(geom: mujoco.MjsGeom, contact: ContactConfig) -> None:
+def set_contact_parameters(geom: mujoco.MjsGeom, contact: ContactConfig) -> None:
+    """Applies friction, condim, solref, solimp and margin of `contact` to a geom."""
     geom.friction = contact.friction
     geom.condim = contact.condim
     geom.solref = contact.solref
@@ -127,7 +128,7 @@ def _add_palm(spec: mujoco.MjSpec, config: HandConfig) -> mujoco.MjsBody:
 def _set_hand_collision(geom: mujoco.MjsGeom, contact: ContactConfig) -> None:
     geom.contype = HAND_COLLISION_BIT
     geom.conaffinity = OBJECT_COLLISION_BIT | STATIC_COLLISION_BIT
-    _apply_contact(geom, contact)
+    set_contact_parameters(geom, contact)
 
 
 def _add_finger(

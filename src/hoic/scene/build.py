@@ -10,15 +10,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoic import constants as C
+from hoic.assets.catalog import load_object
 from hoic.assets.hand import (
     HAND_COLLISION_BIT,
     OBJECT_COLLISION_BIT,
     STATIC_COLLISION_BIT,
     build_hand_spec,
+    set_contact_parameters,
 )
-from hoic.assets.library import load_object
 from hoic.assets.objects import ObjectAsset
-from hoic.config import CameraConfig, ContactConfig, SceneConfig
+from hoic.config import CameraConfig, SceneConfig
 from hoic.rotations import quat_from_axis_angle
 from hoic.scene.index import SceneIndex
 from hoic.scene.state import HandObjectState, set_state
@@ -81,14 +82,6 @@ def camera_intrinsics(camera: CameraConfig) -> NDArray[np.float64]:
     return np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
 
 
-def _set_contact(geom: mujoco.MjsGeom, contact: ContactConfig) -> None:
-    geom.friction = contact.friction
-    geom.condim = contact.condim
-    geom.solref = contact.solref
-    geom.solimp = contact.solimp
-    geom.margin = contact.margin
-
-
 def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, config: SceneConfig) -> None:
     body = spec.worldbody.add_body(name=C.OBJECT_BODY, pos=config.workspace)
     body.add_freejoint(name=C.OBJECT_JOINT)
@@ -134,7 +127,7 @@ def _add_object(spec: mujoco.MjSpec, asset: ObjectAsset, config: SceneConfig) ->
         geom.conaffinity = HAND_COLLISION_BIT | STATIC_COLLISION_BIT
         geom.group = COLLISION_GROUP
         geom.rgba = collision_rgba
-        _set_contact(geom, config.object_contact)
+        set_contact_parameters(geom, config.object_contact)
 
 
 def _add_table(spec: mujoco.MjSpec, config: SceneConfig) -> None:
@@ -152,7 +145,7 @@ def _add_table(spec: mujoco.MjSpec, config: SceneConfig) -> None:
         contype=STATIC_COLLISION_BIT,
         conaffinity=HAND_COLLISION_BIT | OBJECT_COLLISION_BIT,
     )
-    _set_contact(geom, config.object_contact)
+    set_contact_parameters(geom, config.object_contact)
 
 
 def _add_camera_and_lights(spec: mujoco.MjSpec, config: SceneConfig) -> None:
