@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.hoic-installed
 
-.PHONY: demo test test-all lint format system-deps clean
+.PHONY: demo test lint format system-deps clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,9 +26,6 @@ demo: system-deps $(STAMP)
 test: system-deps $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	MUJOCO_GL=egl $(BIN)/python -m pytest
-
-test-all: system-deps $(STAMP)
-	MUJOCO_GL=egl $(BIN)/python -m pytest -m ''
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -36,10 +37,9 @@ def test_every_command_has_help(command, capsys):
     assert "--help" in out
 
 
-def test_console_script_runs():
-    result = subprocess.run(
-        [sys.executable, "-m", "hoic.cli", "--version"], capture_output=True, text=True, check=True
-    )
+def test_console_script_is_installed():
+    script = Path(sys.executable).parent / "hoic"
+    result = subprocess.run([script, "--version"], capture_output=True, text=True, check=True)
     assert result.stdout.startswith("hoic ")
 
 

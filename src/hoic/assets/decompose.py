@@ -238,9 +238,7 @@ def _hull_parts(
             logger.info("dropped CoACD part %d: its points span no volume", index)
             continue
         if not volume > min_volume:
-            logger.info(
-                "dropped CoACD part %d: hull volume %.3g m³ is a sliver", index, volume
-            )
+            logger.info("dropped CoACD part %d: hull volume %.3g m³ is a sliver", index, volume)
             continue
         parts.append(
             ConvexPart(
