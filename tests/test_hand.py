@@ -19,6 +19,7 @@ from hoic.assets.hand import (
 )
 from hoic.assets.hand_geometry import AUTHORS_ZERO_POSE_TIPS_MM, FINGER_GEOMETRY
 from hoic.config import HandConfig
+from hoic.errors import ConfigError
 from hoic.rotations import quat_from_zxy_angles, quat_normalize
 
 
@@ -148,3 +149,21 @@ def test_root_hinge_angles_are_continuous_through_a_full_turn():
     np.testing.assert_allclose(shifted[:, 0], turn + 2 * np.pi, atol=1e-9)
     same_rotation = np.abs(np.sum(quat_from_zxy_angles(angles) * quats, axis=-1))
     np.testing.assert_allclose(same_rotation, 1.0, atol=1e-9)
+
+
+def test_hand_scale_scales_lengths_and_masses(hand):
+    model, data = hand
+    big = build_hand_spec(HandConfig(scale=1.05)).compile()
+    big_data = mujoco.MjData(big)
+    data.qpos[:] = 0.0
+    mujoco.mj_forward(model, data)
+    mujoco.mj_forward(big, big_data)
+    for finger in C.FINGERS:
+        tip = f"{finger}_tip"
+        np.testing.assert_allclose(
+            big_data.site_xpos[big.site(tip).id], 1.05 * data.site_xpos[model.site(tip).id]
+        )
+    palm = model.body(C.PALM_BODY).id
+    assert big.body_subtreemass[palm] == pytest.approx(1.05**3 * model.body_subtreemass[palm])
+    with pytest.raises(ConfigError, match=r"hand\.scale"):
+        build_hand_spec(HandConfig(scale=0.0))

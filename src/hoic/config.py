@@ -45,8 +45,10 @@ class HandConfig:
     """The physical hand: masses, joint properties, actuator gains, contacts.
 
     Attributes:
-        palm_mass: Mass of the palm (kg), spread evenly over its 4 boxes.
-        finger_mass: Mass of all 15 phalanges together (kg), spread by capsule volume.
+        scale: Size of the hand relative to the authors' hand (-); lengths scale with it, masses
+            with its cube. 1.0 is 177 mm from the palm origin to the middle fingertip.
+        palm_mass: Mass of the palm at scale 1 (kg), spread evenly over its 4 boxes.
+        finger_mass: Mass of all 15 phalanges together at scale 1 (kg), spread by capsule volume.
         armature: Rotor inertia added to every hinge (kg·m²); keeps the light fingers stable at
             450 Hz.
         joint_damping: Passive damping of every hand joint (N·m·s/rad).
@@ -59,6 +61,7 @@ class HandConfig:
         contact: Contact parameters of the hand geoms.
     """
 
+    scale: float = 1.0
     palm_mass: float = 0.38
     finger_mass: float = 0.22
     armature: float = 0.005

@@ -29,9 +29,11 @@ from hoic.assets.hand_geometry import (
     PALM_BOX_HALF_SIZE,
 )
 from hoic.config import ContactConfig, HandConfig, PDGains
+from hoic.errors import ConfigError
 from hoic.rotations import quat_to_matrix, zxy_angles_from_quat
 
 MM = 1e-3
+"""Metres per millimetre: the geometry tables are in mm."""
 
 HAND_COLLISION_BIT = 1
 OBJECT_COLLISION_BIT = 2
@@ -92,6 +94,7 @@ def _set_options(spec: mujoco.MjSpec, timestep: float, solver_iterations: int) -
 
 
 def _add_palm(spec: mujoco.MjSpec, config: HandConfig) -> mujoco.MjsBody:
+    unit = MM * config.scale
     palm = spec.worldbody.add_body(name=C.PALM_BODY)
     palm.gravcomp = 1.0 if config.gravity_compensation else 0.0
     for name, axis in zip(C.ROOT_JOINTS, _ROOT_AXES, strict=True):
@@ -116,9 +119,9 @@ def _add_palm(spec: mujoco.MjSpec, config: HandConfig) -> mujoco.MjsBody:
         geom = palm.add_geom(
             name=name,
             type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[h * MM for h in PALM_BOX_HALF_SIZE],
-            pos=[c * MM for c in centre],
-            mass=config.palm_mass / len(C.PALM_GEOMS),
+            size=[h * unit for h in PALM_BOX_HALF_SIZE],
+            pos=[c * unit for c in centre],
+            mass=config.palm_mass * config.scale**3 / len(C.PALM_GEOMS),
             material=HAND_MATERIAL,
         )
         _set_hand_collision(geom, config.contact)
@@ -136,13 +139,14 @@ def _add_finger(
 ) -> None:
     geom_data = FINGER_GEOMETRY[finger]
     joints = [j for j in C.HAND_JOINTS if j.startswith(f"{finger}_")]
+    unit = MM * config.scale
     parent = palm
     for i, segment in enumerate(C.SEGMENTS):
         name = f"{finger}_{segment}"
         if i == 0:
-            pos, quat = [p * MM for p in geom_data.base_pos], geom_data.base_quat
+            pos, quat = [p * unit for p in geom_data.base_pos], geom_data.base_quat
         else:
-            pos, quat = [0.0, geom_data.lengths[i - 1] * MM, 0.0], geom_data.twists[i - 1]
+            pos, quat = [0.0, geom_data.lengths[i - 1] * unit, 0.0], geom_data.twists[i - 1]
         body = parent.add_body(name=name, pos=pos, quat=quat)
         body.gravcomp = 1.0 if config.gravity_compensation else 0.0
         # The proximal segment carries abduction (local z) then flexion (local x).
@@ -158,18 +162,19 @@ def _add_finger(
                 damping=config.joint_damping,
                 frictionloss=config.frictionloss,
             )
-        length = geom_data.lengths[i] * MM
+        length = geom_data.lengths[i] * unit
         geom = body.add_geom(
             name=name,
             type=mujoco.mjtGeom.mjGEOM_CAPSULE,
             fromto=[0.0, 0.0, 0.0, 0.0, length, 0.0],
-            size=[geom_data.radii[i] * MM, 0.0, 0.0],
+            size=[geom_data.radii[i] * unit, 0.0, 0.0],
             mass=masses[name],
             material=HAND_MATERIAL,
         )
         _set_hand_collision(geom, config.contact)
         parent = body
-    parent.add_site(name=f"{finger}_tip", pos=[t * MM for t in geom_data.tip], size=[0.003, 0, 0])
+    tip = [t * unit for t in geom_data.tip]
+    parent.add_site(name=f"{finger}_tip", pos=tip, size=[0.003, 0.0, 0.0])
 
 
 def self_collision_pairs() -> list[tuple[str, str]]:
@@ -193,7 +198,7 @@ def add_hand(spec: mujoco.MjSpec, config: HandConfig) -> None:
     """Adds the hand (bodies, joints, geoms, tip sites, actuators, self-collision) to `spec`."""
     spec.add_material(name=HAND_MATERIAL, rgba=HAND_RGBA, specular=0.1, shininess=0.2)
     palm = _add_palm(spec, config)
-    masses = _segment_masses(config.finger_mass)
+    masses = _segment_masses(config.finger_mass * config.scale**3)
     for finger in C.FINGERS:
         _add_finger(palm, finger, config, masses)
     for joint in C.HAND_DOFS:
@@ -224,10 +229,16 @@ def build_hand_spec(
     Returns:
         An uncompiled spec; `spec.compile()` gives a model with nq = nv = nu = 26.
     """
+    config = config or HandConfig()
+    if not (math.isfinite(config.scale) and 0.5 <= config.scale <= 2.0):
+        raise ConfigError(
+            f"hand.scale: {config.scale} is outside [0.5, 2]; fix: give the hand's size relative "
+            "to the default hand (1.0 = 177 mm from palm to middle fingertip)"
+        )
     spec = mujoco.MjSpec()
     spec.modelname = "hoic_hand"
     _set_options(spec, timestep, solver_iterations)
-    add_hand(spec, config or HandConfig())
+    add_hand(spec, config)
     return spec
 
 
