@@ -37,9 +37,10 @@ def _assets_import(args: argparse.Namespace) -> None:
     asset = result.asset
     extents_mm = " × ".join(f"{1000 * e:.1f}" for e in asset.extents)
     cache = "cache hit" if result.cache_hit else "decomposed with CoACD"
+    parts = len(asset.convex_parts)
     print(
         f"imported {asset.name!r}: {extents_mm} mm, {asset.mass:g} kg, "
-        f"{len(asset.convex_parts)} convex parts ({cache}) -> {result.object_dir}"
+        f"{parts} convex part{'' if parts == 1 else 's'} ({cache}) -> {result.object_dir}"
     )
 
 
