@@ -152,8 +152,9 @@ def _add_camera_and_lights(spec: mujoco.MjSpec, config: SceneConfig) -> None:
     camera = config.camera
     cam = spec.worldbody.add_camera(name=C.CAMERA, pos=camera.position, quat=_CAMERA_QUAT)
     # Pinhole intrinsics in pixels; MuJoCo needs a sensor size to use them instead of fovy.
-    # MuJoCo's principal-point offset counts from the image centre towards the lower left,
-    # hence the sign (checked against a rendered silhouette in tests/test_render.py).
+    # MuJoCo 4's principal-point offset counts from the image centre towards the lower left,
+    # hence the sign (checked against a rendered silhouette in tests/test_render.py; MuJoCo 3.3
+    # used the opposite sign in y, so hoic needs MuJoCo ≥ 4).
     cam.resolution = [camera.width, camera.height]
     cam.sensor_size = [camera.width * 1e-5, camera.height * 1e-5]
     cam.focal_pixel = [camera.fx, camera.fy]
