@@ -138,7 +138,7 @@ def test_failed_write_keeps_existing_file(tmp_path: Path, monkeypatch: pytest.Mo
     def broken(*args: Any, **kwargs: Any) -> None:
         raise OSError("no space left on device")
 
-    monkeypatch.setattr(np, "savez_compressed", broken)
+    monkeypatch.setattr(np.lib.format, "write_array", broken)
     new = validate_sequence({**make_arrays(), "fps": np.float64(60.0)})
     with pytest.raises(SequenceError, match="no space left") as info:
         save_sequence(new, path)

@@ -61,6 +61,47 @@ def _data_validate(args: argparse.Namespace) -> None:
     print(summarize(sequence))
 
 
+def _data_synth(args: argparse.Namespace) -> None:
+    from hoic.data.benchmark import plan_for_minutes, write_split
+
+    plan = plan_for_minutes(args.object, args.split, args.minutes, args.duration)
+    index = write_split(
+        plan, args.out, seed=args.seed, preset=args.preset, workers=args.workers, progress=True
+    )
+    frames = sum(entry["frames"] for entry in index["sequences"])
+    count = len(index["sequences"])
+    print(f"wrote {count} sequences ({frames} frames) and index.json to {args.out}")
+
+
+def _data_benchmark(args: argparse.Namespace) -> None:
+    import time
+
+    from hoic.data.benchmark import write_benchmark
+
+    started = time.perf_counter()
+    index = write_benchmark(
+        args.out, seed=args.seed, preset=args.preset, workers=args.workers, progress=True
+    )
+    for split in index["splits"]:
+        print(f"{split['folder']}: {split['sequences']} sequences, {split['frames']} frames")
+    print(f"wrote {args.out}/index.json in {time.perf_counter() - started:.0f} s")
+
+
+def _data_bundled(args: argparse.Namespace) -> None:
+    from hoic.data.bundled import bundled_sequences
+
+    for path in bundled_sequences():
+        print(path)
+
+
+def _data_plot(args: argparse.Namespace) -> None:
+    from hoic.data import load_sequence
+    from hoic.evaluate.plots import plot_trajectories
+
+    path = plot_trajectories(load_sequence(args.file), args.out)
+    print(f"wrote {path}")
+
+
 def _scene(args: argparse.Namespace) -> None:
     from hoic.render.offscreen import render_png
     from hoic.scene import build_scene
@@ -74,6 +115,16 @@ def _demo(args: argparse.Namespace) -> None:
 
     for line in run_demo(Path(args.out)):
         print(line)
+
+
+def _audit(args: argparse.Namespace) -> None:
+    from hoic.physics.audit import audit_file, format_audit_table
+
+    audit = audit_file(args.file, json_path=args.json, plot_path=args.plot)
+    print(format_audit_table(audit))
+    for path in (args.json, args.plot):
+        if path is not None:
+            print(f"wrote {path}")
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -117,10 +168,53 @@ def _build_parser() -> argparse.ArgumentParser:
         data_commands, "validate", _data_validate, "check a sequence file and print a summary"
     )
     validate.add_argument("file", type=Path, help="sequence .npz file")
+    synth = add(
+        data_commands,
+        "synth",
+        _data_synth,
+        "simulate ground-truth sequences and corrupt them with the tracker model",
+    )
+    synth.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
+    synth.add_argument("--split", required=True, choices=("train", "val", "test"))
+    synth.add_argument("--minutes", required=True, type=float, help="total length (min)")
+    synth.add_argument("--duration", type=float, default=60.0, help="length of each sequence (s)")
+    synth.add_argument("--seed", type=int, default=0, help="seed of the run")
+    synth.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
+    synth.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    synth.add_argument("--out", required=True, type=Path, help="output folder")
+    bench = add(
+        data_commands,
+        "benchmark",
+        _data_benchmark,
+        "write the default synthetic benchmark (box, bottle, banana; train, val, test)",
+    )
+    bench.add_argument("--out", required=True, type=Path, help="output folder")
+    bench.add_argument("--seed", type=int, default=0, help="seed of the run")
+    bench.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
+    bench.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    add(data_commands, "bundled", _data_bundled, "print the paths of the bundled test sequences")
+    plot = add(
+        data_commands,
+        "plot",
+        _data_plot,
+        "plot root, fingertip and object trajectories of a sequence (input vs ground truth)",
+    )
+    plot.add_argument("file", type=Path, help="sequence .npz file")
+    plot.add_argument("--out", required=True, type=Path, help="output .png file")
 
     scene = add(commands, "scene", _scene, "render the scene of an object offscreen to a PNG")
     scene.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
     scene.add_argument("--png", required=True, type=Path, help="output .png file")
+
+    audit = add(
+        commands,
+        "audit",
+        _audit,
+        "physics audit of a sequence: residual wrench, contacts, penetration, smoothness",
+    )
+    audit.add_argument("file", type=Path, help="sequence .npz file (hoic.sequence/1)")
+    audit.add_argument("--json", type=Path, help="write the summary as JSON here")
+    audit.add_argument("--plot", type=Path, help="write a PNG of the residuals over time here")
 
     demo = add(commands, "demo", _demo, "run the demonstration on the bundled data")
     demo.add_argument("--out", default="demo-output", help="output folder")

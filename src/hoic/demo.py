@@ -111,7 +111,8 @@ def scripted_grasp(scene: Scene) -> GraspResult:
 
 
 def run_demo(out_dir: Path) -> list[str]:
-    """Runs the scripted banana grasp and renders the final frame.
+    """Runs the scripted banana grasp and renders the final frame, then audits a bundled test
+    sequence (the tracker's output against its ground truth).
 
     Args:
         out_dir: Folder for the outputs (created).
@@ -119,11 +120,23 @@ def run_demo(out_dir: Path) -> list[str]:
     Returns:
         Lines that describe what was written.
     """
+    from hoic.data.bundled import bundled_sequences
+    from hoic.physics.audit import audit_file, format_audit_table
+
     scene = build_scene("banana")
     result = scripted_grasp(scene)
     png = render_png(scene, out_dir / "banana_grasp.png")
+    test_file = bundled_sequences("banana")[0]
+    audit = audit_file(
+        test_file,
+        json_path=out_dir / "banana_test_audit.json",
+        plot_path=out_dir / "banana_test_audit.png",
+    )
     return [
         f"banana lifted {100 * result.lift:.1f} cm with {result.hand_contacts} hand contacts "
         f"({result.warnings} MuJoCo warnings)",
         f"wrote {png}",
+        f"physics audit of the bundled test sequence {test_file.name} (tracker input vs truth):",
+        format_audit_table(audit),
+        f"wrote {out_dir / 'banana_test_audit.json'} and {out_dir / 'banana_test_audit.png'}",
     ]

@@ -121,6 +121,24 @@ def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
     return np.concatenate([np.cos(half), np.sin(half) * axis], axis=-1)
 
 
+def quat_to_rotvec(quat: ArrayLike) -> FloatArray:
+    """Returns the rotation vectors (axis × angle, rad, angle in [0, π]) of quaternions, (..., 3).
+
+    Args:
+        quat: Quaternions (..., 4), any non-zero norm; q and −q give the same vector.
+    """
+    q = quat_normalize(quat)
+    v = q[..., 1:]
+    sin_half = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(sin_half, q[..., 0])
+    # angle / sin(angle/2) → 2 / cos(angle/2) as the angle → 0.
+    small = sin_half < 1e-8
+    factor = np.where(
+        small, 2.0 / np.maximum(q[..., 0], 1e-300), angle / np.where(small, 1.0, sin_half)
+    )
+    return v * factor[..., None]
+
+
 def quat_angle(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Returns the angle (rad, in [0, π]) of the rotation that takes b to a, shape (...)."""
     dot = np.abs(np.sum(quat_normalize(a) * quat_normalize(b), axis=-1))

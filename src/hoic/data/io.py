@@ -22,6 +22,20 @@ _READ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
 _NPZ_FIX = "write sequence files with hoic.data.save_sequence (format 'hoic.sequence/1')"
 
 
+_ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
+
+
+def _write_npz(path: Path, arrays: dict[str, object]) -> None:
+    """Writes a compressed ``.npz`` that `numpy.load` reads, byte-identical for equal arrays
+    (`numpy.savez_compressed` stamps every member with the current time)."""
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for key, value in arrays.items():
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_EPOCH)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+
+
 def save_sequence(seq: Sequence, path: str | os.PathLike[str]) -> Path:
     """Writes a sequence to ``path`` atomically: the file is either the old one or the new one.
 
@@ -42,8 +56,8 @@ def save_sequence(seq: Sequence, path: str | os.PathLike[str]) -> Path:
     path = Path(path)
     arrays = validate_sequence(seq.to_arrays(), known_objects=(seq.object,)).to_arrays()
     try:
-        with atomic_path(path) as tmp, open(tmp, "wb") as file:
-            np.savez_compressed(file, **arrays)
+        with atomic_path(path) as tmp:
+            _write_npz(tmp, arrays)
     except OSError as exc:
         raise SequenceError(
             str(path), f"cannot be written ({exc})", "check the folder exists and is writable"

@@ -52,6 +52,11 @@ Forces are in N and torques in N·m, world frame; ``num_contacts`` is an integer
 
 CAMERA_FIELDS: tuple[str, ...] = ("camera_K", "camera_T_cw", "image_size")
 
+HAND_SCALE_KEY = "hand_scale"
+"""``meta`` key: size of the hand the pose fields describe, relative to hoic's hand (default 1)."""
+GT_HAND_SCALE_KEY = "gt_hand_scale"
+"""``meta`` key: the same for the ``gt_*`` fields (default: the pose fields' scale)."""
+
 
 @dataclass(frozen=True, eq=False)
 class Sequence:
@@ -104,6 +109,17 @@ class Sequence:
     def has_ground_truth(self) -> bool:
         """Whether any ``gt_*`` field is present."""
         return bool(self.gt)
+
+    @property
+    def hand_scale(self) -> float:
+        """Size of the hand of the pose fields (``meta["hand_scale"]``, default 1)."""
+        return float(self.meta.get(HAND_SCALE_KEY, 1.0))
+
+    @property
+    def gt_hand_scale(self) -> float:
+        """Size of the hand of the ``gt_*`` fields (``meta["gt_hand_scale"]``, default
+        `hand_scale`): a tracker fits hoic's hand to a real hand of another size."""
+        return float(self.meta.get(GT_HAND_SCALE_KEY, self.hand_scale))
 
     @property
     def valid_mask(self) -> NDArray[np.bool_]:

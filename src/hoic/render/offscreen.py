@@ -13,7 +13,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from PIL import Image
 
 from hoic.errors import RenderError
@@ -55,9 +55,11 @@ class SceneRenderer:
             ) from err
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
 
-    def render(self) -> NDArray[np.uint8]:
-        """Returns the current frame as an (H, W, 3) RGB image."""
-        self._renderer.update_scene(self._scene.data, camera=self._scene.index.camera)
+    def render(self, camera: mujoco.MjvCamera | None = None) -> NDArray[np.uint8]:
+        """Returns the current frame as an (H, W, 3) RGB image, through the tracker camera or
+        through `camera` (e.g. from `orbit_camera`)."""
+        view = self._scene.index.camera if camera is None else camera
+        self._renderer.update_scene(self._scene.data, camera=view)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         return self._renderer.render()
 
@@ -70,6 +72,18 @@ class SceneRenderer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def orbit_camera(
+    target: ArrayLike, distance: float, azimuth: float, elevation: float
+) -> mujoco.MjvCamera:
+    """A free camera looking at `target` (world, m) from `distance` (m), `azimuth` and
+    `elevation` (degrees, MuJoCo's convention: elevation < 0 looks down)."""
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = np.asarray(target, dtype=np.float64)
+    camera.distance, camera.azimuth, camera.elevation = distance, azimuth, elevation
+    return camera
 
 
 def save_png(image: NDArray[np.uint8], path: str | os.PathLike[str]) -> Path:

@@ -1,0 +1,71 @@
+"""Draws the pictures of docs/benchmark.md from the bundled test set.
+
+    MUJOCO_GL=egl python scripts/docs_figures.py [--out docs]
+
+- trajectories.png: `hoic data plot` of a bundled banana test sequence;
+- penetration.png: the frame of that sequence where the tracker's fingers sink deepest into the
+  object, rendered close up for the ground truth (left) and the tracker's output (right).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from hoic.config import HandConfig, SceneConfig
+from hoic.data import load_sequence
+from hoic.data.bundled import bundled_sequences
+from hoic.evaluate.plots import plot_trajectories
+from hoic.physics.audit import audit_sequence
+from hoic.render.offscreen import SceneRenderer, orbit_camera, save_png
+from hoic.scene import HandObjectState, build_scene, set_state
+
+
+def _frame(poses: dict[str, np.ndarray], t: int) -> HandObjectState:
+    return HandObjectState(
+        poses["hand_root_pos"][t],
+        poses["hand_root_quat"][t],
+        poses["hand_joints"][t],
+        poses["obj_pos"][t],
+        poses["obj_quat"][t],
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("docs"))
+    args = parser.parse_args()
+    path = bundled_sequences("banana")[0]
+    sequence = load_sequence(path)
+    print(f"wrote {plot_trajectories(sequence, args.out / 'trajectories.png')}")
+
+    audit = audit_sequence(sequence)
+    t = int(np.argmax(audit.input.penetration_mm))
+    print(
+        f"deepest frame {t}: {audit.input.penetration_mm[t]:.1f} mm (input), "
+        f"{audit.gt.penetration_mm[t]:.1f} mm (ground truth)"
+    )
+    poses = {name: np.asarray(getattr(sequence, name)) for name in sequence.gt}
+    panels = []
+    for label, pose, scale in (
+        ("ground truth", sequence.gt, sequence.gt_hand_scale),
+        ("tracker output", poses, sequence.hand_scale),
+    ):
+        scene = build_scene(sequence.object, SceneConfig(hand=HandConfig(scale=scale)))
+        set_state(scene, _frame(pose, t))
+        target = scene.data.xipos[scene.index.object_body]
+        with SceneRenderer(scene) as renderer:
+            image = Image.fromarray(renderer.render(orbit_camera(target, 0.28, 120.0, -25.0)))
+        ImageDraw.Draw(image).text((12, 10), f"{label}, frame {t}", fill=(0, 0, 0))
+        panels.append(image)
+    combined = Image.new("RGB", (sum(p.width for p in panels), panels[0].height))
+    for k, panel in enumerate(panels):
+        combined.paste(panel, (k * panel.width, 0))
+    print(f"wrote {save_png(np.asarray(combined), args.out / 'penetration.png')}")
+
+
+if __name__ == "__main__":
+    main()

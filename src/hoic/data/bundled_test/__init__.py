@@ -1,0 +1,1 @@
+"""Bundled test sequences of the default synthetic benchmark (``<object>_test_<k>.npz``)."""
