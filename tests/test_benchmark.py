@@ -120,3 +120,21 @@ def test_cli_synth_writes_a_split(tmp_path: Path) -> None:
     index = json.loads((tmp_path / "index.json").read_text())
     assert len(index["sequences"]) == 2
     assert all((tmp_path / entry["file"]).is_file() for entry in index["sequences"])
+
+
+def test_audit_of_a_bundled_sequence_uses_each_hand() -> None:
+    """The ground truth is plausible on the hand that made it; the tracker's output is not."""
+    from hoic.config import HandConfig, SceneConfig
+    from hoic.physics.audit import Motion, audit_motion, audit_sequence
+    from hoic.scene import build_scene
+
+    sequence = load_sequence(bundled_sequences("box")[0])
+    audit = audit_sequence(sequence)
+    assert audit.gt is not None
+    assert audit.gt.summary.phys_ratio >= 95.0
+    assert audit.input.summary.phys_ratio <= audit.gt.summary.phys_ratio - 10.0
+    assert audit.gt.summary.penetration_mm_mean < 0.5 < audit.input.summary.penetration_mm_mean
+    scene = build_scene("box", SceneConfig(hand=HandConfig(scale=sequence.gt_hand_scale)))
+    fields = ("hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat")
+    own_hand = audit_motion(scene, Motion(*(sequence.gt[f] for f in fields)), sequence.fps)
+    assert own_hand.summary == audit.gt.summary

@@ -49,3 +49,24 @@ def test_quat_angle():
     q = R.quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), 0.7)
     assert abs(R.quat_angle(q, [1.0, 0.0, 0.0, 0.0]) - 0.7) < 1e-9
     assert abs(R.quat_angle(q, -q)) < 1e-6
+
+
+def test_quat_from_rotvec():
+    quats = _random_quats()
+    np.testing.assert_allclose(R.quat_from_rotvec(R.quat_to_rotvec(quats)), quats, atol=1e-12)
+    rng = np.random.default_rng(2)
+    directions = rng.normal(size=(7, 3, 3))
+    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
+    rotvecs = rng.uniform(0.0, 3.0, size=(7, 3, 1)) * directions  # angles below π: no wrap
+    np.testing.assert_allclose(R.quat_to_rotvec(R.quat_from_rotvec(rotvecs)), rotvecs, atol=1e-12)
+    assert np.array_equal(R.quat_from_rotvec(np.zeros(3)), [1.0, 0.0, 0.0, 0.0])
+    assert np.array_equal(R.quat_from_rotvec(np.zeros((2, 3))), np.tile([1.0, 0, 0, 0], (2, 1)))
+    axis = np.array([0.3, -0.4, 1.2]) / 1.3
+    for angle in (1e-3, 1e-6, 1e-12, 1e-100, 1e-200, 1e-300):  # the norm underflows below 1e-154
+        r = angle * axis
+        q = R.quat_from_rotvec(r)
+        expected = np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
+        np.testing.assert_allclose(q, expected, rtol=1e-14, atol=0.0)
+        np.testing.assert_allclose(R.quat_to_rotvec(q), r, rtol=1e-14, atol=0.0)
+    q = R.quat_from_rotvec([0.0, 0.7, 0.0])
+    np.testing.assert_allclose(q, R.quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), 0.7))

@@ -28,7 +28,13 @@ from hoic.data.tracker import (
 from hoic.demo import scripted_grasp
 from hoic.errors import ConfigError, SequenceError, SequenceWarning
 from hoic.physics.contacts import geom_roles, hand_object_contacts
-from hoic.rotations import quat_conjugate, quat_from_zxy_angles, quat_multiply, quat_to_matrix
+from hoic.rotations import (
+    quat_conjugate,
+    quat_from_zxy_angles,
+    quat_multiply,
+    quat_to_matrix,
+    quat_to_rotvec,
+)
 from hoic.scene import Scene, build_scene, read_state
 
 FPS = 30.0
@@ -141,14 +147,8 @@ def long_motion() -> Sequence:
 
 
 def _rotvec_error(quat: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """World rotation vectors r with quat = exp(r) ⊗ reference (small angles), (T, 3)."""
-    q = quat_multiply(quat, quat_conjugate(reference))
-    q = q * np.sign(q[:, :1])
-    return (
-        2.0
-        * np.arctan2(np.linalg.norm(q[:, 1:], axis=1), q[:, 0])[:, None]
-        * (q[:, 1:] / np.maximum(np.linalg.norm(q[:, 1:], axis=1, keepdims=True), 1e-300))
-    )
+    """World rotation vectors r with quat = exp(r) ⊗ reference, (T, 3)."""
+    return quat_to_rotvec(quat_multiply(quat, quat_conjugate(reference)))
 
 
 def _errors(out: Sequence) -> dict[str, np.ndarray]:

@@ -139,6 +139,30 @@ def quat_to_rotvec(quat: ArrayLike) -> FloatArray:
     return v * factor[..., None]
 
 
+def quat_from_rotvec(rotvec: ArrayLike) -> FloatArray:
+    """Returns the unit quaternions (..., 4) of rotation vectors, the inverse of `quat_to_rotvec`.
+
+    Exact for small angles: the axis is the vector over its norm (no 1 − cos cancellation), the
+    zero vector gives the identity, and where the norm underflows (below about 1e-154 rad) the
+    quaternion is (1, r/2), exact to double precision there.
+
+    Args:
+        rotvec: Rotation vectors r = axis × angle (..., 3), rad.
+
+    Returns:
+        Quaternions (cos(|r|/2), sin(|r|/2) r/|r|), shape (..., 4); w ≥ 0 for angles up to π.
+    """
+    rotvec = np.asarray(rotvec, dtype=np.float64)
+    angle = np.linalg.norm(rotvec, axis=-1)
+    positive = angle > 0.0
+    safe = np.where(positive, angle, 1.0)[..., None]
+    axis = np.where(positive[..., None], rotvec / safe, np.array([1.0, 0.0, 0.0]))
+    quat = quat_from_axis_angle(axis, angle)
+    underflow = ~positive & np.any(rotvec != 0.0, axis=-1)
+    quat[..., 1:] = np.where(underflow[..., None], 0.5 * rotvec, quat[..., 1:])
+    return quat
+
+
 def quat_angle(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Returns the angle (rad, in [0, π]) of the rotation that takes b to a, shape (...)."""
     dot = np.abs(np.sum(quat_normalize(a) * quat_normalize(b), axis=-1))

@@ -23,7 +23,13 @@ from hoic import constants as C
 from hoic.assets.hand import root_hinge_angles
 from hoic.data.sequence import Sequence
 from hoic.data.synth.config import SynthConfig
-from hoic.data.synth.grasp import ContactReader, GenerationError, Grasp, find_grasp
+from hoic.data.synth.grasp import (
+    ContactReader,
+    GenerationError,
+    Grasp,
+    find_grasp,
+    object_in_palm,
+)
 from hoic.data.synth.physics import GroundTruthPhysics, build_ground_truth_scene
 from hoic.data.synth.programs import ProgramStart, Segment, draw_segment, probe_segments
 from hoic.scene import Scene
@@ -95,11 +101,6 @@ class _Manipulator:
         self.finger_target = scene.data.ctrl[actuators[6:]].copy()
         self.root_quat_target = scene.data.xquat[scene.index.palm_body].copy()
 
-    def _palm_relative(self) -> FloatArray:
-        data, index = self.scene.data, self.scene.index
-        rotation = data.xmat[index.palm_body].reshape(3, 3)
-        return rotation.T @ (data.xipos[index.object_body] - data.xpos[index.palm_body])
-
     def _warnings(self) -> int:
         return int(np.sum(self.scene.data.warning.number))
 
@@ -108,7 +109,7 @@ class _Manipulator:
     ) -> str | None:
         """Why the current frame counts as a drop, or None."""
         table = self.scene.config.table_height
-        if np.linalg.norm(self._palm_relative() - start_relative) > segment.max_slip:
+        if np.linalg.norm(object_in_palm(self.scene) - start_relative) > segment.max_slip:
             return "slipped in the hand"
         if without_contact >= _MIN_HAND_CONTACT_GAP:
             return "lost all hand contact"
@@ -126,7 +127,7 @@ class _Manipulator:
         actuators = self.scene.index.actuators
         hinges = root_hinge_angles(segment.root_quat, reference=self.hinge_target)
         targets = np.concatenate([segment.root_pos, hinges, segment.fingers], axis=1)
-        start_relative = settle_start = self._palm_relative()
+        start_relative = settle_start = object_in_palm(self.scene)
         warnings = self._warnings()
         without_contact = 0
         for k in range(segment.steps):
@@ -141,8 +142,8 @@ class _Manipulator:
             if record:
                 self.recording.append(self.scene)
             if k + 1 == segment.steps - segment.settle_steps:
-                settle_start = self._palm_relative()
-        if np.linalg.norm(self._palm_relative() - settle_start) > segment.max_settle_slip:
+                settle_start = object_in_palm(self.scene)
+        if np.linalg.norm(object_in_palm(self.scene) - settle_start) > segment.max_settle_slip:
             return "still sliding at the end"
         self.root_target = segment.root_pos[-1].copy()
         self.root_quat_target = segment.root_quat[-1].copy()

@@ -10,7 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoic import constants as C
-from hoic.assets.hand import finger_axis_elevation
+from hoic.assets.hand import MM, finger_axis_elevation
+from hoic.assets.hand_geometry import PALM_BOX_CENTRES, PALM_BOX_HALF_SIZE
 from hoic.data.synth.config import GraspSearchConfig
 from hoic.errors import HoicError
 from hoic.rotations import quat_normalize, quat_to_matrix
@@ -23,8 +24,8 @@ FloatArray = NDArray[np.float64]
 PALM = len(C.FINGERS)
 """Label of the palm in `ContactReader` results; fingers are 0–4 in `constants.FINGERS` order."""
 
-_PALM_SURFACE = -0.0135 + 0.005
-"""Palm-frame z of the palm's grasping surface at scale 1 (m): box centre 5 mm, half-height 13.5."""
+_PALM_SURFACE = (PALM_BOX_CENTRES[0][2] - PALM_BOX_HALF_SIZE[2]) * MM
+"""Palm-frame z of the palm's grasping surface at scale 1 (m)."""
 
 # Open and closed finger angles (rad, `HAND_JOINTS` order per finger): the fingers open straight,
 # the thumb out to the side in the palm plane; closing curls the fingers and swings the thumb
@@ -143,7 +144,8 @@ def _step(scene: Scene, steps: int, hold: HandObjectState | None = None) -> None
             data.qvel[index.object_dofs] = 0.0
 
 
-def _palm_relative(scene: Scene) -> FloatArray:
+def object_in_palm(scene: Scene) -> FloatArray:
+    """The object's centre of mass in the palm frame (m), shape (3,)."""
     data, index = scene.data, scene.index
     rotation = data.xmat[index.palm_body].reshape(3, 3)
     return rotation.T @ (data.xipos[index.object_body] - data.xpos[index.palm_body])
@@ -236,13 +238,13 @@ def _close_and_test(
         _step(scene, 1)
     model.dof_damping[index.object_dofs] = 0.0
     model.opt.gravity[:] = gravity
-    before = _palm_relative(scene)
+    before = object_in_palm(scene)
     warnings = sum(w.number for w in data.warning)
     hold_steps = max(2, round(config.hold_time / dt))
     _step(scene, hold_steps // 2)
-    halfway = _palm_relative(scene)
+    halfway = object_in_palm(scene)
     _step(scene, hold_steps - hold_steps // 2)
-    after = _palm_relative(scene)
+    after = object_in_palm(scene)
     drift = float(np.linalg.norm(after - before))
     creep = float(np.linalg.norm(after - halfway))
     parts = reader.touching_parts()
