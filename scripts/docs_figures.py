@@ -37,11 +37,11 @@ def _frame(poses: dict[str, np.ndarray], t: int) -> HandObjectState:
 
 
 def _side_camera(truth: dict[str, np.ndarray], t: int, target: np.ndarray) -> object:
-    """A camera on the index side of the ground-truth palm, looking across it at the object."""
+    """A camera on the index side of the ground-truth palm, looking across it (and 20° down)
+    at the object."""
     forward = quat_to_matrix(truth["hand_root_quat"][t])[:, 0]  # palm +x: index → little
     azimuth = float(np.degrees(np.arctan2(forward[1], forward[0])))
-    elevation = float(np.degrees(np.arcsin(np.clip(forward[2], -1.0, 1.0))))
-    return orbit_camera(target, 0.17, azimuth, elevation)
+    return orbit_camera(target, 0.22, azimuth, -20.0)
 
 
 def main() -> None:

@@ -32,7 +32,8 @@ def test_training_files_carry_no_ground_truth(written: dict[str, Path]) -> None:
     assert test.has_ground_truth
     assert set(test.gt) == {"hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat"}
     assert not np.allclose(test.obj_pos, test.gt["obj_pos"]), "the input is corrupted"
-    assert "hand_scale" not in test.meta and 0.95 <= test.gt_hand_scale <= 1.05
+    assert 0.95 <= test.gt_hand_scale <= 1.05
+    assert abs(test.hand_scale / test.gt_hand_scale - 1.0) <= 0.03  # the tracker's estimate
 
 
 def test_index_lists_files_frames_seeds_and_settings(written: dict[str, Path]) -> None:

@@ -57,6 +57,7 @@ CHANGED_FIELDS = {
     "jitter": set(POSE_FIELDS),
     "lag": {"hand_root_pos", "hand_root_quat", "obj_pos", "obj_quat"},
     "dropout": set(POSE_FIELDS),
+    "hand_size": set(),
 }
 
 
@@ -228,7 +229,7 @@ def test_presets_and_their_errors():
 
 def test_without_only_and_with_values():
     config = TrackerConfig().without("lag", "dropout")
-    assert config.enabled == ("push_in", "lift", "sliding", "drift", "jitter")
+    assert config.enabled == ("push_in", "lift", "sliding", "drift", "jitter", "hand_size")
     assert TrackerConfig().only("jitter").enabled == ("jitter",)
     changed = TrackerConfig().with_values({"jitter.std.fingers": 0.5, "lag.time_constant": 0.1})
     assert changed.jitter.std.fingers == 0.5 and changed.lag.time_constant == 0.1
@@ -334,6 +335,23 @@ def test_each_artefact_alone_changes_only_its_fields(grasp, scene, artefact):
     assert out.valid.all() == (artefact != "dropout")
     if artefact not in ("push_in", "lift", "sliding"):
         assert not events.contact.any()  # the contact pass runs only when needed
+
+
+def test_hand_size_alone_reports_a_nearby_size_and_keeps_the_truth(long_motion):
+    truth = dataclasses.replace(long_motion, meta={"hand_scale": 1.03})
+    std = 0.02
+    reported = []
+    for seed in range(200):
+        out = corrupt(
+            truth, TrackerConfig().only("hand_size").with_values({"hand_size.std": std}), seed
+        )
+        assert out.gt_hand_scale == 1.03
+        reported.append(out.hand_scale)
+    errors = np.array(reported) / 1.03 - 1.0
+    assert np.abs(errors).max() <= 3 * std + 1e-12
+    assert np.std(errors) == pytest.approx(std, rel=0.2)
+    off = corrupt(truth, TrackerConfig().only("jitter"), 0)
+    assert off.hand_scale == off.gt_hand_scale == 1.03
 
 
 # ----------------------------------------------------------------------------------------------

@@ -178,17 +178,17 @@ def tilt(start: ProgramStart, config: ProgramConfig, rng: np.random.Generator) -
 
 
 def shake(start: ProgramStart, config: ProgramConfig, rng: np.random.Generator) -> Segment:
-    """Shakes along a random axis under a sin² envelope, peak acceleration ≤ `max_shake_accel`."""
+    """Shakes along a random axis under a sin² envelope, peak acceleration up to
+    `max_shake_accel`."""
     frequency = rng.uniform(*config.shake_frequency)
-    omega = 2 * np.pi * frequency
-    peak_accel = rng.uniform(0.3, 1.0) * config.max_shake_accel
-    # The envelope adds to the carrier's ω²A; 1.3 keeps the sum within the limit.
-    amplitude = peak_accel / (1.3 * omega**2)
+    peak_accel = rng.uniform(0.5, 1.0) * config.max_shake_accel
     cycles = int(rng.integers(2, 6))
     steps = _steps(start, cycles / frequency)
     t = np.arange(1, steps + 1) * start.dt
-    duration = steps * start.dt
-    offset = amplitude * np.sin(np.pi * t / duration) ** 2 * np.sin(omega * t)
+    shape = np.sin(np.pi * t / (steps * start.dt)) ** 2 * np.sin(2 * np.pi * frequency * t)
+    # Scale the unit-amplitude shape so that its largest acceleration is exactly `peak_accel`.
+    shape_accel = np.abs(np.diff(shape, 2)).max() / start.dt**2
+    offset = shape * (peak_accel / shape_accel)
     positions = start.root_pos + offset[:, None] * _random_axis(rng)
     _, quats, fingers = _constant(start, steps)
     return Segment("shake", positions, quats, fingers, config.max_slip)

@@ -15,6 +15,8 @@ The artefacts, in the order they are applied (the fields of `TrackerConfig`):
 5. ``jitter``: white Gaussian errors on every channel.
 6. ``lag``: a first-order low-pass on root and object poses; errors grow with speed.
 7. ``dropout``: short runs of lost frames (``valid = False``), frozen or perturbed.
+8. ``hand_size``: the tracker's estimate of the hand's size, reported as ``meta["hand_scale"]``
+   (the truth's size stays in ``meta["gt_hand_scale"]``); it touches no pose field.
 
 Contact-dependent artefacts come first because they need the ground-truth contacts; lag acts on
 the noisy track like a tracker's temporal smoothing; dropouts come last, so a frozen frame repeats
@@ -30,8 +32,9 @@ configuration give identical arrays. Contact-dependent artefacts read the ground
 once per frame from MuJoCo (`hoic.physics.contacts.hand_object_contacts` at the kinematic pose).
 
 The modules: `config` (the settings and presets), `contacts` (push-in, lift and sliding, from the
-ground-truth contacts), `noise` (drift, jitter, lag, dropouts), `events` (what was drawn),
-`intervals` (runs, ramps and renewal intervals on the frame axis) and `model` (`corrupt`).
+ground-truth contacts), `noise` (drift, jitter, lag, dropouts, the reported hand size), `events`
+(what was drawn), `intervals` (runs, ramps and renewal intervals on the frame axis) and `model`
+(`corrupt`).
 """
 
 from hoic.data.tracker.config import (
@@ -41,6 +44,7 @@ from hoic.data.tracker.config import (
     ChannelStd,
     DriftConfig,
     DropoutConfig,
+    HandSizeConfig,
     JitterConfig,
     LagConfig,
     LiftConfig,
@@ -60,6 +64,7 @@ __all__ = [
     "ChannelStd",
     "DriftConfig",
     "DropoutConfig",
+    "HandSizeConfig",
     "JitterConfig",
     "LagConfig",
     "LiftConfig",

@@ -122,7 +122,7 @@ class PushInConfig:
 
     enabled: bool = True
     depth: tuple[float, float] = (0.001, 0.004)
-    probability: float = 0.5
+    probability: float = 0.8
     ramp_frames: int = 3
     phalanges: tuple[str, ...] = ("middle", "distal")
 
@@ -327,6 +327,28 @@ class DropoutConfig:
 
 
 @dataclass(frozen=True)
+class HandSizeConfig:
+    """The tracker's estimate of the hand's size, reported as ``meta["hand_scale"]``.
+
+    A tracker fits the shape of its hand model along with the pose; the report is the true
+    size (`Sequence.hand_scale` of the ground truth) times 1 + ε, ε ~ N(0, `std`²) clipped to
+    ±3 `std`. The pose fields keep the true joint angles, so the size error moves the
+    fingertips, by up to 3 `std` of the finger's length. Switched off, the true size is
+    reported.
+
+    Attributes:
+        enabled: Whether the artefact is applied.
+        std: Relative error of the reported size (-).
+    """
+
+    enabled: bool = True
+    std: float = 0.01
+
+    def __post_init__(self) -> None:
+        _check_non_negative("HandSizeConfig", std=self.std)
+
+
+@dataclass(frozen=True)
 class TrackerConfig:
     """The tracker model: one sub-configuration per artefact, in the order of application.
 
@@ -341,6 +363,8 @@ class TrackerConfig:
         jitter: White errors per channel.
         lag: Low-pass on root and object poses.
         dropout: Lost frames.
+        hand_size: The reported hand size (last: its random stream was added after the
+            others', whose draws it leaves unchanged; it touches no pose field).
     """
 
     push_in: PushInConfig = field(default_factory=PushInConfig)
@@ -350,6 +374,7 @@ class TrackerConfig:
     jitter: JitterConfig = field(default_factory=JitterConfig)
     lag: LagConfig = field(default_factory=LagConfig)
     dropout: DropoutConfig = field(default_factory=DropoutConfig)
+    hand_size: HandSizeConfig = field(default_factory=HandSizeConfig)
 
     @classmethod
     def preset(cls, name: str) -> TrackerConfig:
@@ -424,11 +449,12 @@ _PRESET_CHANGES: dict[str, dict[str, Any]] = {
         "lag.time_constant": 0.02,
         "dropout.rate": 0.03,
         "dropout.length": (2, 5),
+        "hand_size.std": 0.005,
     },
     "default": {},
     "heavy": {
         "push_in.depth": (0.002, 0.006),
-        "push_in.probability": 0.8,
+        "push_in.probability": 0.9,
         "lift.rate": 0.5,
         "lift.height": (0.003, 0.012),
         "lift.duration": (5, 30),
@@ -440,6 +466,7 @@ _PRESET_CHANGES: dict[str, dict[str, Any]] = {
         "lag.time_constant": 0.07,
         "dropout.rate": 0.3,
         "dropout.length": (3, 15),
+        "hand_size.std": 0.02,
     },
 }
 """Each preset as changes to `TrackerConfig()` (the ``default`` preset's values are the field

@@ -257,17 +257,18 @@ def move_contact_points(
 
 def move_fingers(
     scene: Scene,
-    gt: dict[str, FloatArray],
+    hand_joints: FloatArray,
     qpos: FloatArray,
     contacts: list[Contacts],
     events: TrackerEvents,
     phalanges: tuple[str, ...],
 ) -> FloatArray:
-    """Finger angles with push-ins and lifts applied (a lift replaces a push in its frames)."""
+    """`hand_joints` (T, 20) with push-ins and lifts applied (a lift replaces a push in its
+    frames); the displacements are computed on the ground truth's hand, posed by `qpos`."""
     finger_of, segment_of = _geom_segments(scene)
     wanted = np.array([s in phalanges for s in C.SEGMENTS])
     body_of = scene.model.geom_bodyid
-    joints = gt["hand_joints"].copy()
+    joints = hand_joints.copy()
     lifted = events.lift_height > 0.0
     signed = np.where(lifted, -events.lift_height, events.push_depth)
     for t in np.flatnonzero(np.any(signed != 0.0, axis=1)):

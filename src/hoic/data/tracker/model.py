@@ -29,6 +29,7 @@ from hoic.data.tracker.noise import (
     apply_lag,
     ar1_errors,
     dropout_schedule,
+    reported_hand_scale,
     white_errors,
 )
 from hoic.errors import ConfigError, SequenceError
@@ -115,7 +116,7 @@ def corrupt_with_events(
             events = dataclasses.replace(events, lift_height=lift)
         if config.push_in.enabled or config.lift.enabled:
             pose["hand_joints"] = move_fingers(
-                scene, gt, qpos, contacts, events, config.push_in.phalanges
+                scene, pose["hand_joints"], qpos, contacts, events, config.push_in.phalanges
             )
         if config.sliding.enabled:
             offset, rotation = slide_schedule(
@@ -143,9 +144,11 @@ def corrupt_with_events(
         pose[name] = np.where(np.abs(norms - 1.0) > 1e-12, pose[name] / norms, pose[name])
     valid = ground_truth.valid_mask & ~events.dropout
     meta = dict(ground_truth.meta)
-    # The tracker fits hoic's own hand: the reported poses are for scale 1, the truth keeps its own.
+    # The truth keeps the size of the hand that made it; the report carries the tracker's estimate.
     meta[GT_HAND_SCALE_KEY] = ground_truth.hand_scale
-    meta.pop(HAND_SCALE_KEY, None)
+    meta[HAND_SCALE_KEY] = reported_hand_scale(
+        streams["hand_size"], config.hand_size, ground_truth.hand_scale
+    )
     meta["tracker"] = {
         "model": MODEL,
         "preset": next((n for n in PRESETS if TrackerConfig.preset(n) == config), None),

@@ -13,7 +13,13 @@ from scipy.signal import lfilter
 
 from hoic import constants as C
 from hoic.data.sequence import POSE_FIELDS
-from hoic.data.tracker.config import CHANNELS, ChannelStd, DriftConfig, DropoutConfig
+from hoic.data.tracker.config import (
+    CHANNELS,
+    ChannelStd,
+    DriftConfig,
+    DropoutConfig,
+    HandSizeConfig,
+)
 from hoic.data.tracker.intervals import renewal, runs
 from hoic.rotations import quat_from_rotvec, quat_multiply, quat_to_matrix
 
@@ -132,3 +138,10 @@ def apply_dropouts(
     for start, stop in runs(frozen):
         for name in POSE_FIELDS:
             pose[name][start:stop] = pose[name][start - 1]
+
+
+def reported_hand_scale(rng: np.random.Generator, cfg: HandSizeConfig, true_scale: float) -> float:
+    """The tracker's estimate of the hand size: `true_scale` · (1 + ε), ε ~ N(0, std²) within
+    ±3 std; the true size when the artefact is off."""
+    error = float(np.clip(rng.normal(0.0, cfg.std), -3.0 * cfg.std, 3.0 * cfg.std))
+    return true_scale * (1.0 + error) if cfg.enabled else true_scale
