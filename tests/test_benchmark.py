@@ -139,3 +139,17 @@ def test_audit_of_a_bundled_sequence_uses_each_hand() -> None:
     fields = ("hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat")
     own_hand = audit_motion(scene, Motion(*(sequence.gt[f] for f in fields)), sequence.fps)
     assert own_hand.summary == audit.gt.summary
+
+
+def test_a_second_run_keeps_matching_files_and_replaces_others(tmp_path: Path) -> None:
+    first = write_split(SplitPlan("box", "test", 2, 1.0), tmp_path, seed=4, workers=1)
+    kept, replaced = tmp_path / "box_test_000.npz", tmp_path / "box_test_001.npz"
+    kept_stat = kept.stat().st_mtime_ns
+    replaced.write_bytes(b"not a sequence")  # e.g. a file from another program
+    again = write_split(SplitPlan("box", "test", 2, 1.0), tmp_path, seed=4, workers=1)
+    assert again == first
+    assert kept.stat().st_mtime_ns == kept_stat, "the matching file was not rewritten"
+    assert load_sequence(replaced).meta["seed"] == sequence_seed(4, "box", "test", 1)
+    other_seed = write_split(SplitPlan("box", "test", 1, 1.0), tmp_path, seed=5, workers=1)
+    assert other_seed["sequences"][0]["seed"] == sequence_seed(5, "box", "test", 0)
+    assert load_sequence(kept).meta["seed"] == sequence_seed(5, "box", "test", 0)

@@ -66,7 +66,13 @@ def _data_synth(args: argparse.Namespace) -> None:
 
     plan = plan_for_minutes(args.object, args.split, args.minutes, args.duration)
     index = write_split(
-        plan, args.out, seed=args.seed, preset=args.preset, workers=args.workers, progress=True
+        plan,
+        args.out,
+        seed=args.seed,
+        preset=args.preset,
+        workers=args.workers,
+        progress=True,
+        resume=not args.overwrite,
     )
     frames = sum(entry["frames"] for entry in index["sequences"])
     count = len(index["sequences"])
@@ -80,7 +86,12 @@ def _data_benchmark(args: argparse.Namespace) -> None:
 
     started = time.perf_counter()
     index = write_benchmark(
-        args.out, seed=args.seed, preset=args.preset, workers=args.workers, progress=True
+        args.out,
+        seed=args.seed,
+        preset=args.preset,
+        workers=args.workers,
+        progress=True,
+        resume=not args.overwrite,
     )
     for split in index["splits"]:
         print(f"{split['folder']}: {split['sequences']} sequences, {split['frames']} frames")
@@ -125,6 +136,12 @@ def _audit(args: argparse.Namespace) -> None:
     for path in (args.json, args.plot):
         if path is not None:
             print(f"wrote {path}")
+
+
+_OVERWRITE_HELP = (
+    "regenerate every file (by default, files an earlier run wrote with the same seed and "
+    "settings are kept, so an interrupted run resumes)"
+)
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -182,6 +199,7 @@ def _build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
     synth.add_argument("--workers", type=int, help="worker processes (default: all cores)")
     synth.add_argument("--out", required=True, type=Path, help="output folder")
+    synth.add_argument("--overwrite", action="store_true", help=_OVERWRITE_HELP)
     bench = add(
         data_commands,
         "benchmark",
@@ -192,6 +210,7 @@ def _build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0, help="seed of the run")
     bench.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
     bench.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    bench.add_argument("--overwrite", action="store_true", help=_OVERWRITE_HELP)
     add(data_commands, "bundled", _data_bundled, "print the paths of the bundled test sequences")
     plot = add(
         data_commands,

@@ -22,8 +22,10 @@ from typing import Any
 
 import numpy as np
 
+from hoic import __version__
 from hoic.constants import BUILTIN_OBJECTS
-from hoic.errors import ConfigError
+from hoic.data.sequence import Sequence
+from hoic.errors import ConfigError, SequenceError
 from hoic.io_utils import write_text_atomic
 
 logger = logging.getLogger(__name__)
@@ -67,6 +69,7 @@ class _Job:
     duration: float
     preset: str
     path: str
+    resume: bool
 
 
 def sequence_seed(seed: int, object_name: str, split: str, number: int) -> int:
@@ -89,7 +92,7 @@ def _check(plan: SplitPlan, preset: str) -> None:
         raise ConfigError(f"preset = {preset!r}; fix: use one of {', '.join(PRESETS)}")
 
 
-def _jobs(plan: SplitPlan, seed: int, preset: str, folder: Path) -> list[_Job]:
+def _jobs(plan: SplitPlan, seed: int, preset: str, folder: Path, resume: bool) -> list[_Job]:
     return [
         _Job(
             plan.object,
@@ -99,31 +102,67 @@ def _jobs(plan: SplitPlan, seed: int, preset: str, folder: Path) -> list[_Job]:
             plan.duration,
             preset,
             str(folder / f"{plan.object}_{plan.split}_{k:03d}.npz"),
+            resume,
         )
         for k in range(plan.count)
     ]
 
 
+def _entry(sequence: Sequence, job: _Job) -> dict[str, Any]:
+    return {
+        "file": Path(job.path).name,
+        "frames": sequence.num_frames,
+        "duration": sequence.duration,
+        "seed": job.seed,
+        "ground_truth": sequence.has_ground_truth,
+        "invalid_frames": int(np.sum(~sequence.valid_mask)),
+        "programs": len(sequence.meta["programs"]),
+    }
+
+
+def _written_before(job: _Job) -> Sequence | None:
+    """The job's file when an earlier run already wrote it with the same settings."""
+    from hoic.data.io import load_sequence
+    from hoic.data.synth import SynthConfig
+
+    path = Path(job.path)
+    if not (job.resume and path.is_file()):
+        return None
+    try:
+        sequence = load_sequence(path)
+    except SequenceError:
+        return None
+    meta = sequence.meta
+    settings = json.loads(json.dumps(asdict(SynthConfig(duration=job.duration))))
+    same = (
+        meta.get("hoic_version") == __version__
+        and meta.get("seed") == job.seed
+        and meta.get("settings") == settings
+        and meta.get("tracker", {}).get("preset") == job.preset
+        and meta.get("tracker", {}).get("seed") == job.seed
+        and sequence.has_ground_truth == (job.split != "train")
+    )
+    return sequence if same else None
+
+
 def _run_job(job: _Job) -> dict[str, Any]:
-    """Simulates, corrupts and writes one sequence; returns its index entry."""
+    """Simulates, corrupts and writes one sequence, unless an earlier run wrote it with the same
+    settings (files are written atomically, so an existing file is complete); returns its index
+    entry."""
     from hoic.data.io import save_sequence
     from hoic.data.synth import SynthConfig, generate_ground_truth
     from hoic.data.tracker import TrackerConfig, corrupt, strip_ground_truth
 
+    earlier = _written_before(job)
+    if earlier is not None:
+        logger.info("kept %s from an earlier run", job.path)
+        return _entry(earlier, job)
     truth = generate_ground_truth(job.object, job.seed, SynthConfig(duration=job.duration))
     tracked = corrupt(truth, TrackerConfig.preset(job.preset), seed=job.seed)
     if job.split == "train":
         tracked = strip_ground_truth(tracked)
     save_sequence(tracked, job.path)
-    return {
-        "file": Path(job.path).name,
-        "frames": tracked.num_frames,
-        "duration": tracked.duration,
-        "seed": job.seed,
-        "ground_truth": tracked.has_ground_truth,
-        "invalid_frames": int(np.sum(~tracked.valid_mask)),
-        "programs": len(truth.meta["programs"]),
-    }
+    return _entry(tracked, job)
 
 
 def _map(jobs: list[_Job], workers: int) -> Iterator[dict[str, Any]]:
@@ -181,6 +220,7 @@ def write_split(
     preset: str = "default",
     workers: int | None = None,
     progress: bool = False,
+    resume: bool = True,
 ) -> dict[str, Any]:
     """Writes one object's split into `out_dir`, with its ``index.json``.
 
@@ -191,6 +231,8 @@ def write_split(
         preset: Tracker preset (see `hoic.data.tracker.PRESETS`).
         workers: Worker processes; all CPU cores when None.
         progress: Show a progress bar on stderr.
+        resume: Keep files that an earlier, interrupted or finished, run wrote with the same
+            seed and settings (the same seed gives the same file); False regenerates them.
 
     Returns:
         The index (files, frames, seeds, settings), also written to ``out_dir/index.json``.
@@ -201,7 +243,7 @@ def write_split(
     """
     _check(plan, preset)
     folder = Path(out_dir)
-    entries = _generate(_jobs(plan, seed, preset, folder), workers, progress)
+    entries = _generate(_jobs(plan, seed, preset, folder, resume), workers, progress)
     return _write_index(plan, folder, entries, seed, preset)
 
 
@@ -213,6 +255,7 @@ def write_benchmark(
     workers: int | None = None,
     progress: bool = False,
     plans: Iterable[SplitPlan] = DEFAULT_PLAN,
+    resume: bool = True,
 ) -> dict[str, Any]:
     """Writes a whole benchmark (by default `DEFAULT_PLAN`), one folder per object and split
     (``out_dir/<object>/<split>/``, each with its ``index.json``) and a top-level index.
@@ -224,6 +267,7 @@ def write_benchmark(
         workers: Worker processes; all CPU cores when None.
         progress: Show a progress bar on stderr.
         plans: What to write.
+        resume: Keep files an earlier run wrote with the same settings (see `write_split`).
 
     Returns:
         The top-level index, also written to ``out_dir/index.json``.
@@ -238,7 +282,8 @@ def write_benchmark(
     root = Path(out_dir)
     folders = [root / plan.object / plan.split for plan in plans]
     per_plan = [
-        _jobs(plan, seed, preset, folder) for plan, folder in zip(plans, folders, strict=True)
+        _jobs(plan, seed, preset, folder, resume)
+        for plan, folder in zip(plans, folders, strict=True)
     ]
     entries = _generate([job for jobs in per_plan for job in jobs], workers, progress)
     splits = []
