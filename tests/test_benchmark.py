@@ -68,6 +68,8 @@ def test_plans_and_bad_input() -> None:
     assert plan_for_minutes("box", "val", 1.5, duration=60).count == 2
     with pytest.raises(ConfigError, match="minutes"):
         plan_for_minutes("box", "train", 0)
+    with pytest.raises(ConfigError, match="mug"):
+        write_split(SplitPlan("mug", "test", 1, 1.0), "unused")
     with pytest.raises(ConfigError, match="split"):
         write_split(SplitPlan("box", "holdout", 1, 1.0), "unused")
     with pytest.raises(ConfigError, match="preset"):

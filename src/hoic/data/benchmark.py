@@ -80,7 +80,14 @@ def sequence_seed(seed: int, object_name: str, split: str, number: int) -> int:
 
 def _check(plan: SplitPlan, preset: str) -> None:
     from hoic.data.tracker import PRESETS
+    from hoic.paths import known_object_names
 
+    known = known_object_names()
+    if plan.object not in known:
+        raise ConfigError(
+            f"object = {plan.object!r} is not known ({', '.join(known)}); fix: use one of those "
+            "names, or import a mesh with `hoic assets import`"
+        )
     if plan.split not in SPLITS:
         raise ConfigError(f"split = {plan.split!r}; fix: use one of {', '.join(SPLITS)}")
     if plan.count < 1 or not math.isfinite(plan.duration) or plan.duration <= 0:
