@@ -189,3 +189,30 @@ def quat_from_zxy_angles(angles: ArrayLike) -> FloatArray:
     x = quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), angles[..., 1])
     y = quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), angles[..., 2])
     return quat_normalize(quat_multiply(quat_multiply(z, x), y))
+
+
+def matrix_to_rot6d(matrix: ArrayLike) -> FloatArray:
+    """Returns the 6-D rotation representation (Zhou et al. 2019): the first two columns.
+
+    Args:
+        matrix: Rotation matrices (..., 3, 3).
+
+    Returns:
+        (..., 6): column 0 then column 1, i.e. (R00, R10, R20, R01, R11, R21).
+    """
+    m = np.asarray(matrix, dtype=np.float64)
+    return np.concatenate([m[..., :, 0], m[..., :, 1]], axis=-1)
+
+
+def rot6d_to_matrix(rot6d: ArrayLike) -> FloatArray:
+    """Returns the rotation matrices (..., 3, 3) of 6-D representations (..., 6) by Gram–Schmidt.
+
+    The inverse of `matrix_to_rot6d` for exact input; any two non-parallel 3-vectors give the
+    nearest rotation whose first column is along the first vector.
+    """
+    v = np.asarray(rot6d, dtype=np.float64)
+    a = v[..., :3] / np.linalg.norm(v[..., :3], axis=-1, keepdims=True)
+    b = v[..., 3:] - np.sum(a * v[..., 3:], axis=-1, keepdims=True) * a
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    c = np.cross(a, b)
+    return np.stack([a, b, c], axis=-1)

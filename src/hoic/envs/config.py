@@ -1,0 +1,256 @@
+"""Configuration of the imitation environment: simulation rates, action, reward, termination and
+the reward curriculum. Every class is a frozen dataclass; units are in the field docstrings."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+
+from hoic.config import SceneConfig
+from hoic.errors import ConfigError
+from hoic.physics.surface_contact import ContactModel, SurfaceContactConfig
+
+
+def _require(ok: bool, owner: str, name: str, value: object, fix: str) -> None:
+    if not ok:
+        raise ConfigError(f"{owner}.{name} = {value!r} is invalid; {fix}")
+
+
+class RewardForm(enum.Enum):
+    """How the reward terms combine.
+
+    Attributes:
+        PAPER: r = r_hand · r_object · r_phys (paper Eq. 4–5), r_object from the object pose and
+            velocity terms (Eq. 11).
+        AUTHORS: r = r_hand · r_object with the physics reward an additive member of the object
+            reward, r_object = (w_opos r_opos + w_orot r_orot + w_ovel r_ovel + w_phys r_phys) / Σw
+            (the authors' code).
+    """
+
+    PAPER = "paper"
+    AUTHORS = "authors"
+
+
+@dataclass(frozen=True)
+class ActionConfig:
+    """The action: residual PD targets around the reference, and a compensation wrench.
+
+    Attributes:
+        root_position_scale: Root position residual per action unit (m).
+        root_rotation_scale: Root hinge residual per action unit (rad).
+        finger_range_factor: Finger residual per action unit as a multiple of half the joint's
+            range (-); 1.2 as the authors.
+        compensation: Whether the action carries a compensation force and torque (paper
+            Fig. 5 ablation: off gives 26 action dimensions and r_phys ≡ 1).
+        force_scale: Compensation force per action unit (N), world frame.
+        torque_scale: Compensation torque per action unit (N·m), world frame.
+    """
+
+    root_position_scale: float = 0.1
+    root_rotation_scale: float = 0.3
+    finger_range_factor: float = 1.2
+    compensation: bool = True
+    force_scale: float = 2.5
+    torque_scale: float = 0.125
+
+    def __post_init__(self) -> None:
+        for name in (
+            "root_position_scale",
+            "root_rotation_scale",
+            "finger_range_factor",
+            "force_scale",
+            "torque_scale",
+        ):
+            value = getattr(self, name)
+            _require(math.isfinite(value) and value >= 0.0, "ActionConfig", name, value, "use ≥ 0")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward kernels exp(−k·error) and weights. Errors are means over components, as in the
+    authors' code, so that their constants carry over (see docs/env.md).
+
+    Attributes:
+        form: How the terms combine.
+        k_pose: Finger angles, per rad of mean absolute error.
+        k_joint: Hand points (16 bodies, 5 fingertips), per m of mean distance.
+        k_orient: Hand bodies, per rad of mean rotation angle (the authors' 3 on the half-angle
+            distance).
+        k_vel: Hand joint velocities, per unit of mean absolute error (m/s, rad/s).
+        k_opos: Object position, per m.
+        k_orot: Object rotation, per rad (the authors' 1 on the half-angle distance).
+        k_ovel: Object linear and angular velocity (world frame), per unit of mean absolute error.
+        k_phys: Physics reward, per N of ‖f_res‖ + w_torque ‖τ_res‖.
+        w_torque: Weight of the residual torque in the physics reward (1/m).
+        w_pose: Weight of the finger-angle term in r_hand.
+        w_joint: Weight of the hand-point term.
+        w_orient: Weight of the body-orientation term.
+        w_vel: Weight of the velocity term.
+        w_opose: Weight of the object pose term in the paper's r_object.
+        w_ovel: Weight of the object velocity term (both forms).
+        w_opos: Weight of the object position term (authors' form).
+        w_orot: Weight of the object rotation term (authors' form).
+        w_phys: Weight of the physics term inside r_object (authors' form).
+    """
+
+    form: RewardForm = RewardForm.PAPER
+    k_pose: float = 3.0
+    k_joint: float = 6.0
+    k_orient: float = 1.5
+    k_vel: float = 0.05
+    k_opos: float = 10.0
+    k_orot: float = 0.5
+    k_ovel: float = 0.05
+    k_phys: float = 1.0
+    w_torque: float = 100.0
+    w_pose: float = 0.25
+    w_joint: float = 0.45
+    w_orient: float = 0.2
+    w_vel: float = 0.1
+    w_opose: float = 0.6
+    w_ovel: float = 0.1
+    w_opos: float = 0.2
+    w_orot: float = 0.4
+    w_phys: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.form, RewardForm):
+            raise ConfigError(f"RewardConfig.form = {self.form!r}; use a RewardForm member")
+        for name, value in vars(self).items():
+            if name == "form":
+                continue
+            _require(math.isfinite(value) and value >= 0.0, "RewardConfig", name, value, "use ≥ 0")
+        hand = self.w_pose + self.w_joint + self.w_orient + self.w_vel
+        _require(hand > 0.0, "RewardConfig", "w_pose + w_joint + w_orient + w_vel", hand, "> 0")
+        obj = self.w_opose + self.w_ovel
+        _require(obj > 0.0, "RewardConfig", "w_opose + w_ovel", obj, "use a positive sum")
+
+
+@dataclass(frozen=True)
+class Curriculum:
+    """The authors' reward schedule over training iterations i (PPO updates), capped at `horizon`:
+
+    - w_phys(i) = w_phys0 · exp(phys_rate · min(i, horizon)), k_phys likewise from k_phys0;
+    - k_pose, k_joint, k_orient(i) = k0 · exp(−hand_rate · min(i, horizon)).
+
+    The trainer drives it with `HOImitationEnv.set_curriculum_iteration(i)`.
+
+    Attributes:
+        horizon: Iteration after which the values stay constant.
+        phys_rate: Growth rate of the physics weight and sharpness (1/iteration).
+        hand_rate: Decay rate of the hand kernels (1/iteration).
+        w_phys0: Physics weight at i = 0 (authors' form only).
+        k_phys0: Physics sharpness at i = 0 (1/N).
+        k_pose0: Finger-angle kernel at i = 0 (1/rad).
+        k_joint0: Hand-point kernel at i = 0 (1/m).
+        k_orient0: Orientation kernel at i = 0 (1/rad; the authors' 3 on the half-angle distance).
+    """
+
+    horizon: int = 3000
+    phys_rate: float = 8e-4
+    hand_rate: float = 5e-4
+    w_phys0: float = 0.05
+    k_phys0: float = 0.1
+    k_pose0: float = 6.0
+    k_joint0: float = 12.0
+    k_orient0: float = 1.5
+
+    def __post_init__(self) -> None:
+        _require(self.horizon >= 0, "Curriculum", "horizon", self.horizon, "use ≥ 0")
+
+    def reward_config(self, base: RewardConfig, iteration: int) -> RewardConfig:
+        """Returns `base` with the scheduled values of iteration `iteration` (≥ 0)."""
+        if iteration < 0:
+            raise ConfigError(f"curriculum iteration = {iteration} is invalid; use ≥ 0")
+        i = min(int(iteration), self.horizon)
+        grow, shrink = math.exp(self.phys_rate * i), math.exp(-self.hand_rate * i)
+        return replace(
+            base,
+            w_phys=self.w_phys0 * grow,
+            k_phys=self.k_phys0 * grow,
+            k_pose=self.k_pose0 * shrink,
+            k_joint=self.k_joint0 * shrink,
+            k_orient=self.k_orient0 * shrink,
+        )
+
+
+@dataclass(frozen=True)
+class TerminationConfig:
+    """Early termination thresholds, checked against the reference after every step.
+
+    Attributes:
+        palm_position: Palm position error (m).
+        palm_rotation: Palm rotation error (rad).
+        hand_points: Mean error of the 21 hand points (m).
+        object_position: Object position error (m).
+        object_rotation: Object rotation error (rad).
+        enabled: False turns early termination off (NaN and MuJoCo warnings still terminate).
+    """
+
+    palm_position: float = 0.1
+    palm_rotation: float = 1.0
+    hand_points: float = 0.1
+    object_position: float = 0.1
+    object_rotation: float = 1.0
+    enabled: bool = True
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The imitation environment.
+
+    Attributes:
+        policy_frequency: Policy (and reference) rate (Hz); sequences must have this fps.
+        substeps: Simulator steps per policy step; the timestep is 1/(policy_frequency·substeps).
+        future_frames: N, the number of future reference frames in the observation.
+        action: The action's scales and the compensation switch.
+        reward: Reward constants (the base of the curriculum).
+        curriculum: The reward schedule that `set_curriculum_iteration` applies.
+        termination: Early termination thresholds.
+        physics: The surface-contact model of the physics reward; its `model` is the contact
+            ablation switch (surface, point, none).
+        scene: The scene; its timestep and hand scale are replaced by the env.
+        observation_bound: Observations are clipped to ± this (finite float32 always).
+    """
+
+    policy_frequency: float = 30.0
+    substeps: int = 15
+    future_frames: int = 5
+    action: ActionConfig = field(default_factory=ActionConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    curriculum: Curriculum = field(default_factory=Curriculum)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    physics: SurfaceContactConfig = field(default_factory=SurfaceContactConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    observation_bound: float = 1e4
+
+    def __post_init__(self) -> None:
+        _require(
+            math.isfinite(self.policy_frequency) and self.policy_frequency > 0,
+            "EnvConfig",
+            "policy_frequency",
+            self.policy_frequency,
+            "use a positive rate in Hz",
+        )
+        _require(self.substeps >= 1, "EnvConfig", "substeps", self.substeps, "use ≥ 1")
+        _require(
+            self.future_frames >= 1, "EnvConfig", "future_frames", self.future_frames, "use ≥ 1"
+        )
+        _require(
+            self.observation_bound > 0,
+            "EnvConfig",
+            "observation_bound",
+            self.observation_bound,
+            "use > 0",
+        )
+
+    @property
+    def contact_model(self) -> ContactModel:
+        """The contact ablation switch (`physics.model`)."""
+        return self.physics.model
+
+    @property
+    def timestep(self) -> float:
+        """Simulator timestep (s)."""
+        return 1.0 / (self.policy_frequency * self.substeps)

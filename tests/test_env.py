@@ -1,0 +1,347 @@
+"""Tests of the imitation env (`hoic.envs`)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from hoic.data import load_sequence
+from hoic.data.bundled import bundled_sequences
+from hoic.data.sequence import Sequence
+from hoic.envs import ENV_ID, EnvConfig, HOImitationEnv, RewardForm, observation_size
+from hoic.envs.config import ActionConfig, Curriculum, RewardConfig
+from hoic.envs.reference import build_reference
+from hoic.errors import ConfigError, SequenceError
+from hoic.physics.contacts import hand_object_contacts
+from hoic.physics.surface_contact import ContactModel, SurfaceContactConfig
+from hoic.rotations import (
+    matrix_to_rot6d,
+    quat_from_axis_angle,
+    quat_multiply,
+    quat_to_matrix,
+    rot6d_to_matrix,
+)
+
+
+def gt_reference(object_name: str = "box", frames: int = 60, index: int = 0) -> Sequence:
+    """A kinematic reference made from a bundled sequence's ground truth."""
+    seq = load_sequence(bundled_sequences(object_name)[index])
+    seq = dataclasses.replace(
+        seq,
+        **{k: seq.gt[k] for k in seq.gt},
+        gt={},
+        valid=None,
+        meta={**seq.meta, "hand_scale": seq.gt_hand_scale},
+    )
+    return seq.slice_frames(0, frames)
+
+
+@pytest.fixture(scope="module")
+def box_ref() -> Sequence:
+    return gt_reference()
+
+
+@pytest.fixture(scope="module")
+def box_env(box_ref: Sequence) -> HOImitationEnv:
+    return HOImitationEnv("box", [box_ref])
+
+
+def rollout(env: HOImitationEnv, seed: int, steps: int) -> tuple[list, list, list]:
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    observations, rewards, infos = [obs], [], []
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(
+            np.clip(rng.normal(0, 0.1, env.action_space.shape), -1, 1)
+        )
+        observations.append(obs)
+        rewards.append(reward)
+        infos.append(info)
+        if terminated or truncated:
+            obs, _ = env.reset()
+            observations.append(obs)
+    return observations, rewards, infos
+
+
+def test_check_env_passes(box_env: HOImitationEnv) -> None:
+    check_env(box_env, skip_render_check=True)
+
+
+def test_registered_id_builds_the_env(box_ref: Sequence) -> None:
+    env = gym.make(ENV_ID, object_name="box", sequences=[box_ref])
+    obs, _ = env.reset(seed=3)
+    assert obs.shape == (617,)
+    assert env.action_space.shape == (32,)
+
+
+def test_same_seed_gives_identical_rollouts(box_env: HOImitationEnv) -> None:
+    a = rollout(box_env, 7, 25)
+    b = rollout(box_env, 7, 25)
+    assert len(a[0]) == len(b[0])
+    for x, y in zip(a[0], b[0], strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert a[1] == b[1]
+    c = rollout(box_env, 8, 25)
+    assert a[1] != c[1]
+
+
+def test_observations_finite_and_rewards_are_products(box_env: HOImitationEnv) -> None:
+    observations, rewards, infos = rollout(box_env, 1, 40)
+    for obs in observations:
+        assert box_env.observation_space.contains(obs)
+        assert np.isfinite(obs).all()
+    for reward, info in zip(rewards, infos, strict=True):
+        assert 0.0 <= reward <= 1.0
+        assert reward == pytest.approx(info["r_hand"] * info["r_object"] * info["r_phys"])
+        for key in ("r_pose", "r_joint", "r_orient", "r_vel", "r_opose", "r_ovel", "r_phys"):
+            assert 0.0 <= info[key] <= 1.0
+
+
+def test_authors_form_adds_physics_to_the_object_reward(box_ref: Sequence) -> None:
+    reward = RewardConfig(form=RewardForm.AUTHORS)
+    env = HOImitationEnv("box", [box_ref], EnvConfig(reward=reward))
+    env.reset(seed=0, options={"sequence": 0, "frame": 0})
+    _, r, *_, info = env.step(np.zeros(32))
+    assert r == pytest.approx(info["r_hand"] * info["r_object"])
+    expected = (
+        0.2 * info["r_opos"] + 0.4 * info["r_orot"] + 0.1 * info["r_ovel"] + 0.5 * info["r_phys"]
+    ) / 1.2
+    assert info["r_object"] == pytest.approx(expected)
+
+
+def test_observation_matches_its_layout(box_env: HOImitationEnv) -> None:
+    obs, _ = box_env.reset(seed=0, options={"sequence": 0, "frame": 10})
+    data, index = box_env.scene.data, box_env.scene.index
+    rot = data.xmat[index.palm_body].reshape(3, 3)
+    np.testing.assert_allclose(obs[:6], matrix_to_rot6d(rot), atol=1e-6)
+    np.testing.assert_allclose(obs[6:26], data.qpos[6:26], atol=1e-6)
+    ref = box_env.references[0]
+    # Future frame 1: finger deltas, then the root position delta in the root frame.
+    start = 127
+    np.testing.assert_allclose(
+        obs[start : start + 20], ref.hand_qpos[11, 6:] - data.qpos[6:26], atol=1e-5
+    )
+    delta = rot.T @ (ref.root_pos[11] - data.xpos[index.palm_body])
+    np.testing.assert_allclose(obs[start + 20 : start + 23], delta, atol=1e-6)
+    # Object angular velocity in the root frame, from MuJoCo's body-frame qvel.
+    omega_w = data.xmat[index.object_body].reshape(3, 3) @ data.qvel[index.object_dofs[3:]]
+    np.testing.assert_allclose(obs[124:127], rot.T @ omega_w, atol=1e-5)
+    np.testing.assert_allclose(omega_w, ref.obj_omega[10], atol=1e-9)
+
+
+def test_zero_residual_follows_the_ground_truth_hand(box_env: HOImitationEnv) -> None:
+    """Bound: hand points within 1 cm (mean) and palm within 1 cm over 15 steps (0.5 s)."""
+    box_env.reset(options={"sequence": 0, "frame": 0})
+    for _ in range(15):
+        *_, terminated, truncated, info = box_env.step(np.zeros(32))
+        assert info["hand_points"] < 0.01
+        assert info["palm_position"] < 0.01
+        assert info["finger_angle"] < 0.1
+        assert not truncated
+        if terminated:
+            break
+
+
+def _free_object_sequence(frames: int = 31) -> Sequence:
+    """The box on a parabola, turning about world z at 0.5 rad/s; the hand 25 cm above it."""
+    t = np.arange(frames) / 30.0
+    obj_pos = np.array([0.0, 0.0, 0.75]) + np.outer(t, [0.05, 0.0, 0.0])
+    obj_pos[:, 2] += 0.5 * 0.3 * t**2
+    obj_quat = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), 0.5 * t)
+    return Sequence(
+        fps=30.0,
+        object="box",
+        hand_root_pos=np.tile([0.0, -0.05, 1.05], (frames, 1)),
+        hand_root_quat=np.tile([1.0, 0.0, 0.0, 0.0], (frames, 1)),
+        hand_joints=np.zeros((frames, 20)),
+        obj_pos=obj_pos,
+        obj_quat=obj_quat,
+    )
+
+
+def test_compensation_alone_carries_a_free_object() -> None:
+    env = HOImitationEnv("box", [_free_object_sequence()])
+    model, data, body = env.scene.model, env.scene.data, env.scene.index.object_body
+    mass = float(model.body_mass[body])
+    force = mass * (np.array([0.0, 0.0, 0.3]) - model.opt.gravity)
+    for compensate, bound in ((True, 0.003), (False, None)):
+        env.reset(options={"sequence": 0, "frame": 0})
+        errors = []
+        for _ in range(29):
+            rot = data.ximat[body].reshape(3, 3)
+            inertia = (rot * model.body_inertia[body]) @ rot.T
+            omega = np.array([0.0, 0.0, 0.5])
+            torque = np.cross(omega, inertia @ omega)
+            action = np.zeros(32)
+            if compensate:
+                action[26:29] = force / 2.5
+                action[29:32] = torque / 0.125
+            *_, terminated, _, info = env.step(action)
+            errors.append(info["object_position"])
+            assert info["num_contacts"] == 0
+            if terminated:
+                break
+        if bound is not None:
+            assert max(errors) < bound
+            assert info["object_rotation"] < 0.02
+        else:
+            assert max(errors) > 0.03
+
+
+def _reference_with(env: HOImitationEnv, **changes: np.ndarray) -> None:
+    env.references = (dataclasses.replace(env.references[0], **changes),)
+
+
+@pytest.mark.parametrize(
+    "condition",
+    ["palm_position", "palm_rotation", "hand_points", "object_position", "object_rotation"],
+)
+def test_each_termination_condition_fires(box_ref: Sequence, condition: str) -> None:
+    env = HOImitationEnv("box", [box_ref])
+    ref = env.references[0]
+    shift = np.array([0.15, 0.0, 0.0])
+    turn = quat_from_axis_angle(np.array([1.0, 0.0, 0.0]), 1.3)
+    # Frames from 1 on leave the reference; the episode starts on the unchanged frame 0.
+    if condition == "palm_position":
+        points = ref.points.copy()
+        points[1:, 0] += shift
+        _reference_with(env, points=points)
+    elif condition == "palm_rotation":
+        body_quat = ref.body_quat.copy()
+        body_quat[1:, 0] = quat_multiply(turn, body_quat[1:, 0])
+        _reference_with(env, body_quat=body_quat)
+    elif condition == "hand_points":
+        points = ref.points.copy()
+        points[1:, 1:] += np.array([0.12, 0.0, 0.0])
+        _reference_with(env, points=points)
+    elif condition == "object_position":
+        obj_pos = ref.obj_pos.copy()
+        obj_pos[1:] += shift
+        _reference_with(env, obj_pos=obj_pos)
+    else:
+        obj_quat = ref.obj_quat.copy()
+        obj_quat[1:] = quat_multiply(turn, obj_quat[1:])
+        _reference_with(env, obj_quat=obj_quat)
+    env.reset(options={"sequence": 0, "frame": 0})
+    _, _, terminated, truncated, info = env.step(np.zeros(32))
+    assert terminated and not truncated
+    assert info["termination"] == condition
+
+
+def test_unchanged_reference_does_not_terminate_at_once(box_env: HOImitationEnv) -> None:
+    box_env.reset(options={"sequence": 0, "frame": 0})
+    *_, terminated, _, info = box_env.step(np.zeros(32))
+    assert not terminated and info["termination"] is None
+
+
+def test_simulation_failure_terminates_and_is_counted(
+    box_ref: Sequence, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its warnings to MUJOCO_LOG.TXT in the cwd
+    env = HOImitationEnv("box", [box_ref])
+    env.reset(options={"sequence": 0, "frame": 0})
+    env.scene.data.qvel[3] = np.nan
+    obs, reward, terminated, _, info = env.step(np.zeros(32))
+    assert terminated and reward == 0.0
+    assert info["sim_failure"] == "nan"
+    assert info["sim_failures"]["nan"] == 1
+    assert np.isfinite(obs).all()
+    env.reset(options={"sequence": 0, "frame": 0})
+    env.scene.data.qvel[3] = 1e12  # MuJoCo's bad-velocity warning
+    *_, terminated, _, info = env.step(np.zeros(32))
+    assert terminated and info["sim_failures"]["nan"] + info["sim_failures"]["warning"] == 2
+
+
+def test_end_of_the_sequence_truncates(box_env: HOImitationEnv) -> None:
+    last = box_env.references[0].num_frames - 2
+    box_env.reset(options={"sequence": 0, "frame": last})
+    *_, terminated, truncated, info = box_env.step(np.zeros(32))
+    assert truncated and not terminated
+    assert info["frame"] == last + 1
+
+
+def test_ablation_switches(box_ref: Sequence) -> None:
+    no_comp = HOImitationEnv("box", [box_ref], EnvConfig(action=ActionConfig(compensation=False)))
+    assert no_comp.action_space.shape == (26,)
+    no_comp.reset(options={"sequence": 0, "frame": 0})
+    *_, info = no_comp.step(np.zeros(26))
+    assert info["r_phys"] == 1.0
+    with pytest.raises(ConfigError):
+        no_comp.step(np.zeros(32))
+
+    none = HOImitationEnv(
+        "box", [box_ref], EnvConfig(physics=SurfaceContactConfig(model=ContactModel.NONE))
+    )
+    none.reset(options={"sequence": 0, "frame": 0})
+    action = np.zeros(32)
+    action[26:29] = [0.4, 0.0, 0.0]
+    *_, info = none.step(action)
+    assert info["qp_status"] == "no_model"
+    assert info["residual_force"] == pytest.approx(1.0)
+
+    for n in (1, 10):
+        env = HOImitationEnv("box", [box_ref], EnvConfig(future_frames=n))
+        obs, _ = env.reset(seed=0)
+        assert obs.shape == (observation_size(n),) == (127 + 98 * n,)
+
+    point = HOImitationEnv(
+        "box", [box_ref], EnvConfig(physics=SurfaceContactConfig(model=ContactModel.POINT))
+    )
+    assert point.config.contact_model is ContactModel.POINT
+
+
+def test_ground_truth_and_mixed_hand_scales_are_refused(box_ref: Sequence) -> None:
+    raw = load_sequence(bundled_sequences("box")[0]).slice_frames(0, 10)
+    with pytest.raises(SequenceError, match="ground truth"):
+        HOImitationEnv("box", [raw])
+    other = dataclasses.replace(box_ref, meta={**box_ref.meta, "hand_scale": 0.9})
+    with pytest.raises(SequenceError, match="hand_scale"):
+        HOImitationEnv("box", [box_ref, other])
+    with pytest.raises(SequenceError, match="object"):
+        HOImitationEnv("bottle", [box_ref])
+
+
+def test_curriculum_is_driven_by_the_method(box_env: HOImitationEnv) -> None:
+    start = box_env.set_curriculum_iteration(0)
+    assert start.k_phys == pytest.approx(0.1) and start.k_pose == pytest.approx(6.0)
+    late = box_env.set_curriculum_iteration(10_000)
+    assert late.k_phys == pytest.approx(0.1 * np.exp(8e-4 * 3000))
+    assert late.k_joint == pytest.approx(12.0 * np.exp(-5e-4 * 3000))
+    assert box_env.reward_config is late
+    assert Curriculum().reward_config(RewardConfig(), 3000) == late
+    box_env.reward_config = box_env.config.reward
+
+
+def test_fast_contact_reader_matches_the_physics_module(box_env: HOImitationEnv) -> None:
+    box_env.reset(options={"sequence": 0, "frame": 0})
+    box_env.step(np.zeros(32))
+    mujoco.mj_forward(box_env.scene.model, box_env.scene.data)
+    fast = box_env._contacts()
+    slow = hand_object_contacts(box_env.scene)
+    assert fast.count == slow.count > 0
+    for name in ("pos_w", "normal_w", "tangent2_w", "v_rel_w", "omega_rel_w", "hand_geom"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(slow, name), atol=1e-12)
+
+
+def test_reference_velocities_are_world_frame(box_env: HOImitationEnv) -> None:
+    ref = box_env.references[0]
+    t = 20
+    rot = quat_to_matrix(ref.obj_quat)
+    omega_b = ref.object_qvel(t)[3:]
+    np.testing.assert_allclose(rot[t] @ omega_b, ref.obj_omega[t], atol=1e-12)
+    again = build_reference(box_env.scene, gt_reference())
+    np.testing.assert_array_equal(again.points, ref.points)
+
+
+def test_rot6d_round_trip() -> None:
+    rng = np.random.default_rng(0)
+    quat = rng.normal(size=(10, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    mats = quat_to_matrix(quat)
+    np.testing.assert_allclose(rot6d_to_matrix(matrix_to_rot6d(mats)), mats, atol=1e-12)
