@@ -32,28 +32,32 @@ _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def _round(env: HOImitationEnv, rng: np.random.Generator, steps: int) -> tuple:
-    """Runs `steps` env steps, each followed by the bare simulator's `substeps` steps from the
-    state the env step started from; returns (env seconds, bare seconds, per-phase seconds)."""
+    """Runs `steps` env steps, recording the state each one started from, then the bare
+    simulator's `substeps` steps from each of those states; returns (env seconds, bare seconds,
+    per-phase seconds). The two loops run one after the other, not interleaved, so that neither
+    evicts the other's data from the caches between its steps."""
     model, data = env.scene.model, env.scene.data
-    bare = mujoco.MjData(model)
-    state = np.empty(mujoco.mj_stateSize(model, _STATE))
+    size = mujoco.mj_stateSize(model, _STATE)
+    states = np.empty((steps, size))
     substeps = env.config.substeps
     actions = np.clip(rng.normal(0.0, 0.1, size=(steps, env.action_space.shape[0])), -1, 1)
     env.profile = {}
     env.reset(seed=int(rng.integers(1 << 31)))
     env_s = sim_s = 0.0
     for k in range(steps):
-        mujoco.mj_getState(model, data, state, _STATE)
+        mujoco.mj_getState(model, data, states[k], _STATE)
         tic = time.perf_counter()
         _, _, terminated, truncated, _ = env.step(actions[k])
         env_s += time.perf_counter() - tic
-        mujoco.mj_setState(model, bare, state, _STATE)
-        tic = time.perf_counter()
-        mujoco.mj_step(model, bare, nstep=substeps)
-        sim_s += time.perf_counter() - tic
         if terminated or truncated:
             env.reset()
     profile, env.profile = env.profile, None
+    bare = mujoco.MjData(model)
+    for k in range(steps):
+        mujoco.mj_setState(model, bare, states[k], _STATE)
+        tic = time.perf_counter()
+        mujoco.mj_step(model, bare, nstep=substeps)
+        sim_s += time.perf_counter() - tic
     return env_s, sim_s, profile
 
 
