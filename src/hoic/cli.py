@@ -61,19 +61,21 @@ def _data_validate(args: argparse.Namespace) -> None:
     print(summarize(sequence))
 
 
+def _generation_options(args: argparse.Namespace) -> dict[str, object]:
+    return {
+        "seed": args.seed,
+        "preset": args.preset,
+        "workers": args.workers,
+        "progress": True,
+        "resume": not args.overwrite,
+    }
+
+
 def _data_synth(args: argparse.Namespace) -> None:
     from hoic.data.benchmark import plan_for_minutes, write_split
 
     plan = plan_for_minutes(args.object, args.split, args.minutes, args.duration)
-    index = write_split(
-        plan,
-        args.out,
-        seed=args.seed,
-        preset=args.preset,
-        workers=args.workers,
-        progress=True,
-        resume=not args.overwrite,
-    )
+    index = write_split(plan, args.out, **_generation_options(args))
     frames = sum(entry["frames"] for entry in index["sequences"])
     count = len(index["sequences"])
     print(f"wrote {count} sequences ({frames} frames) and index.json to {args.out}")
@@ -85,14 +87,7 @@ def _data_benchmark(args: argparse.Namespace) -> None:
     from hoic.data.benchmark import write_benchmark
 
     started = time.perf_counter()
-    index = write_benchmark(
-        args.out,
-        seed=args.seed,
-        preset=args.preset,
-        workers=args.workers,
-        progress=True,
-        resume=not args.overwrite,
-    )
+    index = write_benchmark(args.out, **_generation_options(args))
     for split in index["splits"]:
         print(f"{split['folder']}: {split['sequences']} sequences, {split['frames']} frames")
     print(f"wrote {args.out}/index.json in {time.perf_counter() - started:.0f} s")
@@ -138,10 +133,18 @@ def _audit(args: argparse.Namespace) -> None:
             print(f"wrote {path}")
 
 
-_OVERWRITE_HELP = (
-    "regenerate every file (by default, files an earlier run wrote with the same seed and "
-    "settings are kept, so an interrupted run resumes)"
-)
+def _add_generation_options(parser: argparse.ArgumentParser) -> None:
+    """The options shared by `data synth` and `data benchmark`."""
+    parser.add_argument("--seed", type=int, default=0, help="seed of the run")
+    parser.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
+    parser.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    parser.add_argument("--out", required=True, type=Path, help="output folder")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="regenerate every file (by default, files an earlier run wrote with the same seed "
+        "and settings are kept, so an interrupted run resumes)",
+    )
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -195,22 +198,14 @@ def _build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--split", required=True, choices=("train", "val", "test"))
     synth.add_argument("--minutes", required=True, type=float, help="total length (min)")
     synth.add_argument("--duration", type=float, default=60.0, help="length of each sequence (s)")
-    synth.add_argument("--seed", type=int, default=0, help="seed of the run")
-    synth.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
-    synth.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    synth.add_argument("--out", required=True, type=Path, help="output folder")
-    synth.add_argument("--overwrite", action="store_true", help=_OVERWRITE_HELP)
+    _add_generation_options(synth)
     bench = add(
         data_commands,
         "benchmark",
         _data_benchmark,
         "write the default synthetic benchmark (box, bottle, banana; train, val, test)",
     )
-    bench.add_argument("--out", required=True, type=Path, help="output folder")
-    bench.add_argument("--seed", type=int, default=0, help="seed of the run")
-    bench.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
-    bench.add_argument("--workers", type=int, help="worker processes (default: all cores)")
-    bench.add_argument("--overwrite", action="store_true", help=_OVERWRITE_HELP)
+    _add_generation_options(bench)
     add(data_commands, "bundled", _data_bundled, "print the paths of the bundled test sequences")
     plot = add(
         data_commands,

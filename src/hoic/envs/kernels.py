@@ -55,6 +55,18 @@ def _rot6d_rel(ra: np.ndarray, rb: np.ndarray, out: np.ndarray, k: int) -> None:
 
 
 @numba.njit(cache=True, nogil=True)
+def _in_root(
+    rot: np.ndarray, a: np.ndarray, b: np.ndarray, out: np.ndarray, k: int
+) -> None:  # pragma: no cover
+    """out[k:k+3] = rotᵀ (a − b): a world difference expressed in the root frame."""
+    for r in range(3):
+        s = 0.0
+        for m in range(3):
+            s += rot[m, r] * (a[m] - b[m])
+        out[k + r] = s
+
+
+@numba.njit(cache=True, nogil=True)
 def observe(
     out: np.ndarray,
     qpos: np.ndarray,
@@ -100,31 +112,18 @@ def observe(
         buf[k + NUM_FINGERS + j] = qvel[6 + j]
     k += 2 * NUM_FINGERS
     # 4. root linear and angular velocity in the root frame
+    zero = np.zeros(3)
     omega = np.empty(3)
     root_omega(qpos, qvel, omega)
-    for r in range(3):
-        sv = 0.0
-        sw = 0.0
-        for m in range(3):
-            sv += rot[m, r] * qvel[m]
-            sw += rot[m, r] * omega[m]
-        buf[k + r] = sv
-        buf[k + 3 + r] = sw
+    _in_root(rot, qvel[:3], zero, buf, k)
+    _in_root(rot, omega, zero, buf, k + 3)
     k += 6
     # 5. hand points (without the palm) relative to the palm, root frame
     for b in range(1, NUM_POINTS):
-        for r in range(3):
-            s = 0.0
-            for m in range(3):
-                s += rot[m, r] * (pts[b, m] - p[m])
-            buf[k] = s
-            k += 1
+        _in_root(rot, pts[b], p, buf, k)
+        k += 3
     # 6. object pose in the root frame
-    for r in range(3):
-        s = 0.0
-        for m in range(3):
-            s += rot[m, r] * (po[m] - p[m])
-        buf[k + r] = s
+    _in_root(rot, po, p, buf, k)
     k += 3
     _rot6d_rel(rot, ro, buf, k)
     k += 6
@@ -132,14 +131,8 @@ def observe(
     wo = np.empty(3)
     for r in range(3):
         wo[r] = ro[r, 0] * obj_qvel[3] + ro[r, 1] * obj_qvel[4] + ro[r, 2] * obj_qvel[5]
-    for r in range(3):
-        sv = 0.0
-        sw = 0.0
-        for m in range(3):
-            sv += rot[m, r] * obj_qvel[m]
-            sw += rot[m, r] * wo[m]
-        buf[k + r] = sv
-        buf[k + 3 + r] = sw
+    _in_root(rot, obj_qvel[:3], zero, buf, k)
+    _in_root(rot, wo, zero, buf, k + 3)
     k += 6
     # 8. future frames as differences to the current state, root frame
     last = ref_qpos.shape[0] - 1
@@ -149,26 +142,14 @@ def observe(
         for j in range(NUM_FINGERS):
             buf[k + j] = ref_qpos[f, 6 + j] - qpos[6 + j]
         k += NUM_FINGERS
-        for r in range(3):
-            s = 0.0
-            for m in range(3):
-                s += rot[m, r] * (ref_root_pos[f, m] - p[m])
-            buf[k + r] = s
+        _in_root(rot, ref_root_pos[f], p, buf, k)
         k += 3
         _rot6d_rel(rot, ref_root_rot[f], buf, k)
         k += 6
         for b in range(1, NUM_POINTS):
-            for r in range(3):
-                s = 0.0
-                for m in range(3):
-                    s += rot[m, r] * (ref_points[f, b, m] - pts[b, m])
-                buf[k] = s
-                k += 1
-        for r in range(3):
-            s = 0.0
-            for m in range(3):
-                s += rot[m, r] * (ref_obj_pos[f, m] - po[m])
-            buf[k + r] = s
+            _in_root(rot, ref_points[f, b], pts[b], buf, k)
+            k += 3
+        _in_root(rot, ref_obj_pos[f], po, buf, k)
         k += 3
         # world rotation from the current to the future object pose, in root axes:
         # Rᵀ (R̃_o R_oᵀ) R
