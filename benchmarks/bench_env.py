@@ -2,11 +2,17 @@
 
 For every built-in object the env runs a fixed random policy (Gaussian actions, std 0.1 in
 action units, seed 0; the authors' exploration noise) on the first bundled test sequence's
-tracker input, restarting episodes as they end. Right after every env step, the bare simulator
-steps the same model `substeps` times from the state that step started from (`mj_setState`,
-then `mj_step(nstep=substeps)`; only the stepping is timed), so both see the same
-states and the same machine load. Medians over rounds are reported, with the env's time per
-phase (simulation, contacts, QP, observation, reward, and the rest: action, info, Python).
+tracker input, restarting episodes as they end, and records the state each step started from.
+Then the bare simulator steps the same model `substeps` times from each recorded state
+(`mj_setState`, then `mj_step(nstep=substeps)`; only the stepping is timed), so both see the
+same states on the same machine in the same run. Medians over rounds are reported.
+
+Where the time goes comes from one more, 4× longer round with `HOImitationEnv.profile` on:
+the simulator (`mj_step`); the stages of the compiled post-step (contacts, QP, reward with
+errors and termination, observation), as differences of stage-limited calls that run right
+after the simulator, as the real call does (the first stage includes passing the ~50
+arguments into compiled code); and `other`, the rest of the step in Python (action, MuJoCo's
+kinematics, the info dict). The profiled round's extra calls are not counted.
 
     python benchmarks/bench_env.py [--steps 600] [--rounds 3] [--json OUT]
 """
@@ -26,22 +32,21 @@ from hoic.constants import BUILTIN_OBJECTS
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs import HOImitationEnv
-from hoic.envs.env import PROFILE_PHASES
+from hoic.envs.env import PROFILE_STAGES
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-def _round(env: HOImitationEnv, rng: np.random.Generator, steps: int) -> tuple:
+def _round(env: HOImitationEnv, rng: np.random.Generator, steps: int) -> tuple[float, float]:
     """Runs `steps` env steps, recording the state each one started from, then the bare
-    simulator's `substeps` steps from each of those states; returns (env seconds, bare seconds,
-    per-phase seconds). The two loops run one after the other, not interleaved, so that neither
-    evicts the other's data from the caches between its steps."""
+    simulator's `substeps` steps from each of those states; returns (env seconds, bare
+    seconds). The two loops run one after the other, not interleaved, so that neither evicts
+    the other's data from the caches between its steps."""
     model, data = env.scene.model, env.scene.data
     size = mujoco.mj_stateSize(model, _STATE)
     states = np.empty((steps, size))
     substeps = env.config.substeps
     actions = np.clip(rng.normal(0.0, 0.1, size=(steps, env.action_space.shape[0])), -1, 1)
-    env.profile = {}
     env.reset(seed=int(rng.integers(1 << 31)))
     env_s = sim_s = 0.0
     for k in range(steps):
@@ -51,14 +56,39 @@ def _round(env: HOImitationEnv, rng: np.random.Generator, steps: int) -> tuple:
         env_s += time.perf_counter() - tic
         if terminated or truncated:
             env.reset()
-    profile, env.profile = env.profile, None
     bare = mujoco.MjData(model)
     for k in range(steps):
         mujoco.mj_setState(model, bare, states[k], _STATE)
         tic = time.perf_counter()
         mujoco.mj_step(model, bare, nstep=substeps)
         sim_s += time.perf_counter() - tic
-    return env_s, sim_s, profile
+    return env_s, sim_s
+
+
+def _breakdown(env: HOImitationEnv, rng: np.random.Generator, steps: int) -> dict:
+    """Microseconds per step of each phase, from a profiled round (see the module docstring)."""
+    env.profile = profile = {}
+    actions = np.clip(rng.normal(0.0, 0.1, size=(steps, env.action_space.shape[0])), -1, 1)
+    env.reset(seed=int(rng.integers(1 << 31)))
+    step_s = 0.0
+    for k in range(steps):
+        tic = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(actions[k])
+        step_s += time.perf_counter() - tic
+        if terminated or truncated:
+            env.reset()
+    env.profile = None
+    probes = sum(profile[f"stages_{s}"] for s in range(1, len(PROFILE_STAGES) + 1))
+    cumulative = [0.0] + [
+        profile[f"stages_{s}"] / profile[f"stages_{s}_calls"] * 1e6
+        for s in range(1, len(PROFILE_STAGES) + 1)
+    ]
+    out = {"simulation": profile["simulation"] / steps * 1e6}
+    for s, name in enumerate(PROFILE_STAGES):
+        out[name] = cumulative[s + 1] - cumulative[s]
+    rest = step_s - profile["simulation"] - probes - profile["post_step"]
+    out["other"] = rest / steps * 1e6
+    return out
 
 
 def bench_object(name: str, steps: int, rounds: int) -> dict:
@@ -68,23 +98,18 @@ def bench_object(name: str, steps: int, rounds: int) -> dict:
     env = HOImitationEnv(name, [seq])
     rng = np.random.default_rng(0)
     _round(env, rng, 50)  # warm-up: compiled kernels, caches
-    env_t, sim_t, phases = [], [], []
+    env_t, sim_t = [], []
     for _ in range(rounds):
-        env_seconds, sim_seconds, profile = _round(env, rng, steps)
+        env_seconds, sim_seconds = _round(env, rng, steps)
         env_t.append(env_seconds / steps)
         sim_t.append(sim_seconds / steps)
-        phases.append(profile)
     env_s, sim_s = float(np.median(env_t)), float(np.median(sim_t))
-    breakdown = {
-        p: float(np.median([ph.get(p, 0.0) for ph in phases])) / steps * 1e6 for p in PROFILE_PHASES
-    }
-    breakdown["other"] = env_s * 1e6 - sum(breakdown.values())
     return {
         "object": name,
         "env_steps_per_s": 1.0 / env_s,
         "sim_steps_per_s": 1.0 / sim_s,
         "ratio": sim_s / env_s,
-        "breakdown_us": breakdown,
+        "breakdown_us": _breakdown(env, rng, 4 * steps),
     }
 
 
@@ -98,7 +123,7 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     results = [bench_object(name, args.steps, args.rounds) for name in args.objects]
-    phases = [*PROFILE_PHASES, "other"]
+    phases = ["simulation", *PROFILE_STAGES, "other"]
     print(
         f"{'object':8s} {'env/s':>8s} {'sim/s':>8s} {'ratio':>6s}  "
         + " ".join(f"{p[:5]:>6s}" for p in phases)

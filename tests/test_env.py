@@ -6,7 +6,6 @@ import dataclasses
 from pathlib import Path
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -16,10 +15,14 @@ from hoic.data.bundled import bundled_sequences
 from hoic.data.sequence import Sequence
 from hoic.envs import ENV_ID, EnvConfig, HOImitationEnv, RewardForm, observation_size
 from hoic.envs.config import ActionConfig, Curriculum, RewardConfig
+from hoic.envs.kernels import ERROR_NAMES, RECORD_NAMES, object_com_velocity
 from hoic.envs.reference import build_reference
+from hoic.envs.reward import reward_terms
+from hoic.envs.termination import check_termination
 from hoic.errors import ConfigError, SequenceError
 from hoic.physics.contacts import hand_object_contacts
-from hoic.physics.surface_contact import ContactModel, SurfaceContactConfig
+from hoic.physics.qp import DualSolver
+from hoic.physics.surface_contact import ContactModel, SurfaceContactConfig, TargetWrench
 from hoic.rotations import (
     matrix_to_rot6d,
     quat_from_axis_angle,
@@ -318,15 +321,51 @@ def test_curriculum_is_driven_by_the_method(box_env: HOImitationEnv) -> None:
     box_env.reward_config = box_env.config.reward
 
 
-def test_fast_contact_reader_matches_the_physics_module(box_env: HOImitationEnv) -> None:
+def test_compiled_step_matches_the_physics_and_reward_modules(box_env: HOImitationEnv) -> None:
+    """The fused post-step against the public contact reader, QP solver, reward and
+    termination functions on the same state."""
     box_env.reset(options={"sequence": 0, "frame": 0})
-    box_env.step(np.zeros(32))
-    mujoco.mj_forward(box_env.scene.model, box_env.scene.data)
-    fast = box_env._contacts()
-    slow = hand_object_contacts(box_env.scene)
-    assert fast.count == slow.count > 0
-    for name in ("pos_w", "normal_w", "tangent2_w", "v_rel_w", "omega_rel_w", "hand_geom"):
-        np.testing.assert_allclose(getattr(fast, name), getattr(slow, name), atol=1e-12)
+    model, data, body = box_env.scene.model, box_env.scene.data, box_env.scene.index.object_body
+    checked = 0
+    for _ in range(12):
+        vel0, omega0 = object_com_velocity(
+            data.qvel[-6:], data.xmat[body], data.xpos[body], data.xipos[body]
+        )
+        *_, terminated, truncated, info = box_env.step(np.zeros(32))
+        contacts = hand_object_contacts(box_env.scene)
+        assert info["num_contacts"] == contacts.count
+        vel, omega = object_com_velocity(
+            data.qvel[-6:], data.xmat[body], data.xpos[body], data.xipos[body]
+        )
+        fps = box_env.config.policy_frequency
+        rot = data.ximat[body].reshape(3, 3)
+        inertia = (rot * model.body_inertia[body]) @ rot.T
+        mean_omega = 0.5 * (omega + omega0)
+        alpha = (omega - omega0) * fps
+        mass = float(model.body_mass[body])
+        target = TargetWrench(
+            mass * ((vel - vel0) * fps - model.opt.gravity),
+            inertia @ alpha + np.cross(mean_omega, inertia @ mean_omega),
+            data.xipos[body].copy(),
+            mass,
+        )
+        result = DualSolver().solve(contacts, target)
+        assert info["qp_status"] == result.status.value
+        assert info["residual_force"] == pytest.approx(result.residual_force_norm, abs=1e-9)
+        assert info["residual_torque"] == pytest.approx(result.residual_torque_norm, abs=1e-9)
+        errors = np.array([info[name] for name in ERROR_NAMES])
+        terms = reward_terms(errors, info["r_phys"], box_env.reward_config)
+        assert terms == pytest.approx({k: info[k] for k in terms}, abs=1e-12)
+        assert info["termination"] == check_termination(errors, box_env.config.termination)
+        if result.status.value == "optimal":
+            # The DAQP path (taken when the compiled solver gives up) finds the same optimum.
+            box_env._finish_with_daqp()
+            at = RECORD_NAMES.index("residual_force")
+            assert box_env._record[at] == pytest.approx(info["residual_force"], abs=1e-7)
+            checked += 1
+        if terminated or truncated:
+            break
+    assert checked > 0
 
 
 def test_reference_velocities_are_world_frame(box_env: HOImitationEnv) -> None:

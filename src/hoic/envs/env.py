@@ -20,27 +20,33 @@ from hoic.envs.action import action_size, pd_scales, wrench_scales
 from hoic.envs.config import EnvConfig, RewardConfig
 from hoic.envs.observation import observation_size
 from hoic.envs.reference import Reference, build_reference
-from hoic.envs.reward import physics_term, reward_terms
-from hoic.envs.termination import check_termination
+from hoic.envs.reward import pack_reward, physics_value, reward_values
+from hoic.envs.termination import TERMINATION_REASONS, pack_termination
 from hoic.errors import AssetError, ConfigError, SequenceError
-from hoic.physics.contacts import Contacts, geom_roles
+from hoic.physics.contacts import geom_roles
 from hoic.physics.qp import DualSolver
-from hoic.physics.surface_contact import TargetWrench
+from hoic.physics.surface_contact import NUM_EDGES, ContactModel
 from hoic.scene.build import Scene, build_scene
 
 logger = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 
-_NAN_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
+_NAN_WARNINGS = np.array(
+    [
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADQACC,
+    ],
+    dtype=np.int64,
 )
 """MuJoCo's own checks for NaN or exploding state (it resets the data when they fire)."""
 
-PROFILE_PHASES = ("simulation", "contacts", "qp", "observation", "reward")
-"""Phases timed into `HOImitationEnv.profile` when it is a dict."""
+PROFILE_STAGES = ("contacts", "qp", "reward", "observation")
+"""The stages of the compiled post-step (`kernels.post_step`), in order."""
+
+_NO_RESIDUAL = ("residual_force", "residual_torque", "residual_score")
+"""Record entries left out of `info` without compensation (there is no physics reward)."""
 
 
 def _check_sequences(object_name: str, sequences: SequenceOf[Sequence], config: EnvConfig) -> float:
@@ -151,10 +157,6 @@ class HOImitationEnv(gym.Env):
             build_reference(self.scene, seq) for seq in sequences
         )
         self._starts = np.cumsum([ref.num_frames - 1 for ref in self.references])
-        self.reward_config: RewardConfig = config.reward
-        self.profile: dict[str, float] | None = None
-
-        self._compensation = config.action.compensation
         self._pd_scale = pd_scales(config.action)
         self._wrench_scale = wrench_scales(config.action)
         self._bodies = np.concatenate([[index.palm_body], index.hand_bodies[1:]]).astype(np.int64)
@@ -163,10 +165,21 @@ class HOImitationEnv(gym.Env):
         self._obj_qvel = slice(int(index.object_dofs[0]), int(index.object_dofs[0]) + 6)
         self._roles = geom_roles(self.scene)
         self._solver = DualSolver()
-        self._fps = config.policy_frequency
-        self._gravity = np.array(self.scene.model.opt.gravity)
-        self._mass = float(self.scene.model.body_mass[self._obj])
-        self._principal = np.array(self.scene.model.body_inertia[self._obj])
+        self._qp_params = self._solver.params(config.physics)
+        self._qp_wrench = np.zeros(6)
+        self._wrench = np.zeros(6)
+        self._velocity_state = np.zeros(6)
+        if not config.action.compensation:
+            self._physics_mode = kernels.PHYSICS_OFF
+        elif config.contact_model is ContactModel.NONE:
+            self._physics_mode = kernels.PHYSICS_COMPENSATION
+        else:
+            self._physics_mode = kernels.PHYSICS_QP
+        self._termination = pack_termination(config.termination)
+        self._reward_params = pack_reward(config.reward)
+        self._reward_config: RewardConfig = config.reward
+        self.profile: dict[str, float] | None = None
+        self._profile_turn = 0
 
         n_obs = observation_size(config.future_frames)
         bound = np.float32(config.observation_bound)
@@ -175,14 +188,56 @@ class HOImitationEnv(gym.Env):
             -1.0, 1.0, shape=(action_size(config.action),), dtype=np.float32
         )
         self._obs = np.zeros(n_obs, dtype=np.float32)
-        self._errors = np.zeros(kernels.NUM_ERRORS)
+        self._record = np.zeros(kernels.RECORD_SIZE)
         self._ref: Reference = self.references[0]
         self._sequence = 0
         self._t = 0
         self._done = True
-        self._com_vel = np.zeros(3)
-        self._omega = np.zeros(3)
         self.sim_failures: dict[str, int] = {"nan": 0, "warning": 0}
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Caches the numpy views of the model and data arrays that every step reads (each
+        attribute access of MuJoCo's bindings costs about a microsecond after a step)."""
+        model, data = self.scene.model, self.scene.data
+        self._model_views = (
+            self._roles,
+            model.geom_bodyid,
+            model.body_rootid,
+            self._bodies,
+            self._sites,
+            self._obj,
+            self._obj_qvel.start,
+            float(model.body_mass[self._obj]),
+            np.array(model.body_inertia[self._obj]),
+            np.array(model.opt.gravity),
+        )
+        self._data_views = (
+            data.qpos,
+            data.qvel,
+            data.xpos,
+            data.xquat,
+            data.xmat,
+            data.xipos,
+            data.ximat,
+            data.site_xpos,
+            data.cvel,
+            data.subtree_com,
+            data.warning.number,
+            _NAN_WARNINGS,
+        )
+        self._ctrl = data.ctrl
+        self._xfrc_row = data.xfrc_applied[self._obj]
+
+    @property
+    def reward_config(self) -> RewardConfig:
+        """The reward constants in force (`set_curriculum_iteration` changes them)."""
+        return self._reward_config
+
+    @reward_config.setter
+    def reward_config(self, config: RewardConfig) -> None:
+        self._reward_config = config
+        self._reward_params = pack_reward(config)
 
     # ------------------------------------------------------------------ curriculum
 
@@ -243,12 +298,10 @@ class HOImitationEnv(gym.Env):
         data.qvel[self._obj_qvel] = ref.object_qvel(s)
         data.ctrl[:26] = ref.hand_qpos[s]
         mujoco.mj_forward(model, data)
-        self._com_vel, self._omega = self._object_velocity()
-        self._observe()
-        return self._obs.copy(), {"sequence": k, "frame": s}
-
-    def _observe(self) -> None:
-        ref, data = self._ref, self.scene.data
+        body = self._obj
+        self._velocity_state[:3], self._velocity_state[3:] = kernels.object_com_velocity(
+            data.qvel[self._obj_qvel], data.xmat[body], data.xpos[body], data.xipos[body]
+        )
         kernels.observe(
             self._obs,
             data.qpos,
@@ -258,7 +311,7 @@ class HOImitationEnv(gym.Env):
             data.site_xpos,
             self._bodies,
             self._sites,
-            self._obj,
+            body,
             data.qvel[self._obj_qvel],
             ref.hand_qpos,
             ref.root_pos,
@@ -266,105 +319,93 @@ class HOImitationEnv(gym.Env):
             ref.points,
             ref.obj_pos,
             ref.obj_rot,
-            self._t,
+            s,
             self.config.future_frames,
             self.config.observation_bound,
         )
+        return self._obs.copy(), {"sequence": k, "frame": s}
 
-    def _tracking_errors(self) -> None:
-        ref, data = self._ref, self.scene.data
-        kernels.tracking_errors(
-            self._errors,
-            data.qpos[:26],
-            data.qvel[:26],
-            data.xpos,
-            data.xquat,
-            data.xmat,
-            data.site_xpos,
-            self._bodies,
-            self._sites,
-            self._obj,
-            data.qvel[self._obj_qvel],
+    def _post_step(self, stages: int = kernels.ALL_STAGES) -> int:
+        """Runs `kernels.post_step` on the current state against reference frame `_t`."""
+        contact = self.scene.data.contact
+        ref = self._ref
+        columns, lower, points, multipliers = self._solver.workspace(0)
+        return kernels.post_step(
+            self._obs,
+            self._record,
+            self._velocity_state,
+            *self._data_views,
+            contact.geom,
+            contact.frame,
+            contact.pos,
+            contact.dist,
+            *self._model_views,
             ref.hand_qpos,
             ref.hand_qvel,
+            ref.root_pos,
+            ref.root_rot,
             ref.points,
             ref.body_quat,
             ref.obj_pos,
             ref.obj_quat,
+            ref.obj_rot,
             ref.obj_vel,
             ref.obj_omega,
             self._t,
+            self.config.future_frames,
+            self.config.observation_bound,
+            self.config.policy_frequency,
+            self._physics_mode,
+            self._wrench,
+            self._qp_params,
+            columns,
+            lower,
+            points,
+            self._qp_wrench,
+            multipliers,
+            self._reward_params,
+            self._termination,
+            stages,
         )
 
-    def _failure(self) -> str | None:
-        data = self.scene.data
-        numbers = data.warning.number
-        if numbers.any():
-            nan = any(numbers[int(w)] for w in _NAN_WARNINGS)
-            return "nan" if nan else "warning"
-        if not kernels.all_finite(data.qpos, data.qvel):
-            return "nan"
-        return None
+    def _finish_with_daqp(self) -> None:
+        """Solves the dual that the compiled solver gave up on with DAQP and rewrites the
+        residual and the reward terms of the record (rare: a degenerate active set). If DAQP
+        fails too, the record keeps the kernel's answer: the required wrench is unexplained."""
+        record, at = self._record, kernels.RESIDUAL_AT
+        rows = int(record[at + 3]) * int(self._qp_params[2]) * NUM_EDGES
+        solved = self._solver.solve_assembled(self._qp_wrench, rows, self._qp_params)
+        if solved is None:
+            return
+        residual = solved[4]
+        f_res, t_res = float(np.linalg.norm(residual[:3])), float(np.linalg.norm(residual[3:]))
+        score = f_res + self._reward_config.w_torque * t_res
+        record[at : at + 3] = f_res, t_res, score
+        record[at + 4] = kernels.QP_OPTIMAL
+        errors = record[: kernels.NUM_ERRORS]
+        r_phys = physics_value(score, self._reward_params)
+        reward_values(errors, r_phys, self._reward_params, record, kernels.TERMS_AT)
 
-    def _contacts(self) -> Contacts:
-        """The last substep's hand–object contacts (`hoic.physics.contacts` semantics)."""
-        model, data = self.scene.model, self.scene.data
-        ncon = int(data.ncon)
-        if ncon == 0:
-            return Contacts.empty()
-        contact = data.contact
-        return Contacts(
-            *kernels.hand_object_contacts(
-                contact.geom,
-                contact.frame,
-                contact.pos,
-                contact.dist,
-                self._roles,
-                model.geom_bodyid,
-                model.body_rootid,
-                data.cvel,
-                data.subtree_com,
-            )
-        )
-
-    def _object_velocity(self) -> tuple[FloatArray, FloatArray]:
-        data, body = self.scene.data, self._obj
-        return kernels.object_com_velocity(
-            data.qvel[self._obj_qvel], data.xmat[body], data.xpos[body], data.xipos[body]
-        )
-
-    def _physics(self, contacts: Contacts, wrench: FloatArray) -> tuple[float, dict[str, Any]]:
-        """Returns r_phys and its info entries (one QP per step)."""
-        vel, omega = self._object_velocity()
-        data, body = self.scene.data, self._obj
-        mean_omega = 0.5 * (omega + self._omega)
-        force, torque = kernels.target_wrench(
-            self._mass,
-            self._principal,
-            data.ximat[body],
-            (vel - self._com_vel) * self._fps,
-            mean_omega,
-            (omega - self._omega) * self._fps,
-            self._gravity,
-        )
-        target = TargetWrench(force, torque, data.xipos[body].copy(), self._mass)
-        self._com_vel, self._omega = vel, omega
-        result = self._solver.solve(
-            contacts,
-            target,
-            self.config.physics,
-            compensation_force=wrench[:3],
-            compensation_torque=wrench[3:],
-        )
-        f_res, t_res = result.residual_force_norm, result.residual_torque_norm
-        score = f_res + self.reward_config.w_torque * t_res
-        info = {
-            "residual_force": f_res,
-            "residual_torque": t_res,
-            "residual_score": score,
-            "qp_status": result.status.value,
-        }
-        return physics_term(score, self.reward_config), info
+    def _profiled_post_step(self) -> int:
+        """`_post_step` with its stages timed into `profile`: before every step's real call
+        (timed as ``post_step``), one stage-limited call (stages 1, 2, 3, 4 in turn, on a copy of
+        the velocity state) runs on the caches the simulator left (``stages_s`` seconds and
+        ``stages_s_calls`` calls; see `PROFILE_STAGES`)."""
+        profile = self.profile
+        assert profile is not None
+        stages = self._profile_turn % kernels.ALL_STAGES + 1
+        self._profile_turn += 1
+        saved = self._velocity_state.copy()
+        tic = time.perf_counter()
+        self._post_step(stages)
+        key = f"stages_{stages}"
+        profile[key] = profile.get(key, 0.0) + time.perf_counter() - tic
+        profile[key + "_calls"] = profile.get(key + "_calls", 0.0) + 1.0
+        self._velocity_state[:] = saved
+        tic = time.perf_counter()
+        code = self._post_step()
+        profile["post_step"] = profile.get("post_step", 0.0) + time.perf_counter() - tic
+        return code
 
     def step(
         self, action: ArrayLike
@@ -388,58 +429,57 @@ class HOImitationEnv(gym.Env):
             raise ConfigError(
                 f"action has shape {a.shape}; the action space is {self.action_space.shape}"
             )
-        a = np.clip(a, -1.0, 1.0)
+        model, data, ref = self.scene.model, self.scene.data, self._ref
+        kernels.apply_action(
+            a,
+            ref.hand_qpos,
+            self._t,
+            self._pd_scale,
+            self._wrench_scale,
+            self._ctrl,
+            self._xfrc_row,
+            self._wrench,
+        )
         profile = self.profile
-        clock = time.perf_counter
-        t0 = clock()
-        model, data, ref, t = self.scene.model, self.scene.data, self._ref, self._t
-        data.ctrl[:26] = ref.hand_qpos[t] + self._pd_scale * a[:26]
-        if self._compensation:
-            wrench = a[26:] * self._wrench_scale
-            data.xfrc_applied[self._obj] = wrench
+        if profile is not None:
+            tic = time.perf_counter()
         mujoco.mj_step(model, data, nstep=self.config.substeps)
-        t1 = clock()
-        failure = self._failure()
-        contacts = self._contacts()
-        t2 = clock()
+        if profile is not None:
+            profile["simulation"] = profile.get("simulation", 0.0) + time.perf_counter() - tic
         mujoco.mj_kinematics(model, data)
-        self._t = t = t + 1
-        info: dict[str, Any] = {"sequence": self._sequence, "frame": t, "sim_failure": failure}
-        if failure is not None:
+        self._t = t = self._t + 1
+        code = self._post_step() if profile is None else self._profiled_post_step()
+        while code == kernels.STEP_GROW:
+            self._solver.workspace(int(data.ncon) * int(self._qp_params[2]) * NUM_EDGES)
+            code = self._post_step()
+        info: dict[str, Any] = {"sequence": self._sequence, "frame": t}
+        if code in (kernels.STEP_NAN, kernels.STEP_WARNING):
+            failure = "nan" if code == kernels.STEP_NAN else "warning"
             self.sim_failures[failure] += 1
             self._done = True
             logger.debug("simulation failure (%s) at frame %d", failure, t)
             info.update(dict.fromkeys(("r_phys", "reward"), 0.0))
-            info.update(termination=failure, sim_failures=dict(self.sim_failures))
+            info.update(
+                sim_failure=failure, termination=failure, sim_failures=dict(self.sim_failures)
+            )
             return self._obs.copy(), 0.0, True, False, info
-        if self._compensation:
-            r_phys, phys_info = self._physics(contacts, wrench)
+        if code == kernels.STEP_DAQP:
+            self._finish_with_daqp()
+        record = self._record.tolist()
+        info.update(zip(kernels.RECORD_NAMES, record, strict=True))
+        reason_index = int(info.pop("termination_code"))
+        reason = TERMINATION_REASONS[reason_index] if reason_index >= 0 else None
+        qp_code = int(info.pop("qp_code"))
+        if self._physics_mode != kernels.PHYSICS_OFF:
+            info["qp_status"] = kernels.QP_OUTCOMES[qp_code]
         else:
-            r_phys, phys_info = 1.0, {}
-        t3 = clock()
-        self._tracking_errors()
-        terms = reward_terms(self._errors, r_phys, self.reward_config)
-        reason = check_termination(self._errors, self.config.termination)
+            for name in _NO_RESIDUAL:
+                del info[name]
+        info["num_contacts"] = int(info["num_contacts"])
         truncated = reason is None and t >= ref.num_frames - 1
-        t4 = clock()
-        self._observe()
-        t5 = clock()
-        if profile is not None:
-            for name, dt in zip(
-                PROFILE_PHASES, (t1 - t0, t2 - t1, t3 - t2, t5 - t4, t4 - t3), strict=True
-            ):
-                profile[name] = profile.get(name, 0.0) + dt
-        info.update(terms)
-        info.update(zip(kernels.ERROR_NAMES, self._errors.tolist(), strict=True))
-        info.update(phys_info)
-        info.update(
-            num_contacts=contacts.count,
-            termination=reason,
-            sim_failures=dict(self.sim_failures),
-        )
+        info.update(sim_failure=None, termination=reason, sim_failures=dict(self.sim_failures))
         self._done = reason is not None or truncated
-        reward = terms["reward"]
-        return self._obs.copy(), reward, reason is not None, truncated, info
+        return self._obs.copy(), info["reward"], reason is not None, truncated, info
 
 
-__all__ = ["PROFILE_PHASES", "HOImitationEnv"]
+__all__ = ["PROFILE_STAGES", "HOImitationEnv"]

@@ -1,8 +1,11 @@
-"""Compiled kernels of the env's hot path: the observation and the tracking errors.
+"""Compiled kernels of the env's hot path.
 
-Small-array numpy calls cost about a microsecond each; a policy step needs hundreds of them, so
-the per-step arithmetic lives here, in numba (`cache=True`: compiled once per machine). The
-layouts are documented in `hoic.envs.observation` and `hoic.envs.reward`.
+Small-array numpy calls cost about a microsecond each, and Python code that runs right after
+the simulator finds its caches cold (measured: 3–4× its warm cost). So everything an env step
+does after `mj_step` (contacts, the residual QP, tracking errors, reward, termination,
+observation) is one compiled call, `post_step`; `apply_action` does the action before it. Both
+use numba with `cache=True` (compiled once per machine). The layouts are documented in
+`hoic.envs.observation`, `hoic.envs.reward` and `RECORD_NAMES` below.
 """
 
 from __future__ import annotations
@@ -11,6 +14,12 @@ import math
 
 import numba
 import numpy as np
+
+from hoic.envs.reward import REWARD_TERMS, physics_value, reward_values
+from hoic.envs.termination import first_exceeded
+from hoic.physics.contacts import read_contacts
+from hoic.physics.dual_active_set import EXIT_OK, assemble_and_solve
+from hoic.physics.surface_contact import NUM_EDGES
 
 NUM_POINTS = 21
 """Hand points: 16 body origins (palm first) and 5 fingertip sites."""
@@ -30,6 +39,40 @@ ERROR_NAMES = (
     "object_velocity",
 )
 """Units: rad (mean abs), m (mean), m, rad (mean), rad, mean abs (m/s, rad/s), m, rad, mean abs."""
+
+RECORD_NAMES = (
+    *ERROR_NAMES,
+    *REWARD_TERMS,
+    "residual_force",
+    "residual_torque",
+    "residual_score",
+    "num_contacts",
+    "qp_code",
+    "termination_code",
+)
+"""Layout of `post_step`'s record: the errors, the reward terms, ‖f_res‖ (N), ‖τ_res‖ (N·m),
+‖f_res‖ + w_torque ‖τ_res‖ (N), the hand–object contact count, the residual's origin (index
+of `QP_OUTCOMES`) and the termination (index of `termination.TERMINATION_REASONS`, −1: none)."""
+RECORD_SIZE = len(RECORD_NAMES)
+TERMS_AT = NUM_ERRORS
+"""Offset of the reward terms in the record (the errors come first)."""
+RESIDUAL_AT = NUM_ERRORS + len(REWARD_TERMS)
+"""Offset of ‖f_res‖ in the record."""
+
+QP_OUTCOMES = ("optimal", "no_contacts", "no_model", "invalid_input", "failed")
+"""How the residual was obtained (`hoic.physics.qp.SolverStatus` values)."""
+QP_OPTIMAL, QP_NO_CONTACTS, QP_NO_MODEL, QP_INVALID, QP_FAILED = range(5)
+
+PHYSICS_OFF, PHYSICS_QP, PHYSICS_COMPENSATION = 0, 1, 2
+"""`post_step` physics modes: no compensation (r_phys = 1), the contact-model QP, and no contact
+model (the residual is the whole compensation wrench)."""
+
+STEP_OK, STEP_NAN, STEP_WARNING, STEP_DAQP, STEP_GROW = range(5)
+"""`post_step` results: done; the state is not finite; MuJoCo warned; the compiled QP solver
+stopped (the caller solves the assembled dual with DAQP and recomputes the reward); the QP
+buffers are too small (nothing was changed: grow them and call again)."""
+ALL_STAGES = 4
+"""`post_step` stages: 1 contacts, 2 residual, 3 errors, reward and termination, 4 observation."""
 
 
 @numba.njit(cache=True, nogil=True)
@@ -261,77 +304,6 @@ def all_finite(a: np.ndarray, b: np.ndarray) -> bool:  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True)
-def hand_object_contacts(
-    geom: np.ndarray,
-    frame: np.ndarray,
-    pos: np.ndarray,
-    dist: np.ndarray,
-    roles: np.ndarray,
-    geom_bodyid: np.ndarray,
-    body_rootid: np.ndarray,
-    cvel: np.ndarray,
-    subtree_com: np.ndarray,
-):  # pragma: no cover
-    """The hand–object contacts of MuJoCo's contact arrays, with the semantics of
-    `hoic.physics.contacts.hand_object_contacts` (normal from the hand into the object; relative
-    velocities from `cvel`), without its numpy overhead.
-
-    Returns:
-        (pos, normal, tangent1, tangent2, dist, hand_geom, object_geom, v_rel, omega_rel), K rows.
-    """
-    ncon = geom.shape[0]
-    keep = np.empty(ncon, dtype=np.int64)
-    sign = np.empty(ncon)
-    k = 0
-    for i in range(ncon):
-        r0, r1 = roles[geom[i, 0]], roles[geom[i, 1]]
-        if r0 == 1 and r1 == 2:
-            keep[k] = i
-            sign[k] = 1.0
-            k += 1
-        elif r0 == 2 and r1 == 1:
-            keep[k] = i
-            sign[k] = -1.0
-            k += 1
-    p = np.empty((k, 3))
-    n = np.empty((k, 3))
-    t1 = np.empty((k, 3))
-    t2 = np.empty((k, 3))
-    d = np.empty(k)
-    hg = np.empty(k, dtype=np.int64)
-    og = np.empty(k, dtype=np.int64)
-    v = np.empty((k, 3))
-    w = np.empty((k, 3))
-    for j in range(k):
-        i = keep[j]
-        s = sign[j]
-        if s > 0:
-            hg[j], og[j] = geom[i, 0], geom[i, 1]
-        else:
-            hg[j], og[j] = geom[i, 1], geom[i, 0]
-        d[j] = dist[i]
-        for m in range(3):
-            p[j, m] = pos[i, m]
-            n[j, m] = s * frame[i, m]
-            t1[j, m] = frame[i, 3 + m]
-            t2[j, m] = s * frame[i, 6 + m]
-        bo, bh = geom_bodyid[og[j]], geom_bodyid[hg[j]]
-        co, ch = subtree_com[body_rootid[bo]], subtree_com[body_rootid[bh]]
-        vo, vh = cvel[bo], cvel[bh]
-        ao = np.empty(3)
-        ah = np.empty(3)
-        for m in range(3):
-            ao[m] = p[j, m] - co[m]
-            ah[m] = p[j, m] - ch[m]
-        v[j, 0] = (vo[3] + vo[1] * ao[2] - vo[2] * ao[1]) - (vh[3] + vh[1] * ah[2] - vh[2] * ah[1])
-        v[j, 1] = (vo[4] + vo[2] * ao[0] - vo[0] * ao[2]) - (vh[4] + vh[2] * ah[0] - vh[0] * ah[2])
-        v[j, 2] = (vo[5] + vo[0] * ao[1] - vo[1] * ao[0]) - (vh[5] + vh[0] * ah[1] - vh[1] * ah[0])
-        for m in range(3):
-            w[j, m] = vo[m] - vh[m]
-    return p, n, t1, t2, d, hg, og, v, w
-
-
-@numba.njit(cache=True, nogil=True)
 def object_com_velocity(
     qvel6: np.ndarray, xmat: np.ndarray, xpos: np.ndarray, xipos: np.ndarray
 ):  # pragma: no cover
@@ -376,3 +348,241 @@ def target_wrench(
     torque[1] += omega[2] * iw[0] - omega[0] * iw[2]
     torque[2] += omega[0] * iw[1] - omega[1] * iw[0]
     return force, torque
+
+
+@numba.njit(cache=True, nogil=True)
+def apply_action(
+    action: np.ndarray,
+    ref_qpos: np.ndarray,
+    t: int,
+    pd_scale: np.ndarray,
+    wrench_scale: np.ndarray,
+    ctrl: np.ndarray,
+    xfrc_row: np.ndarray,
+    wrench: np.ndarray,
+) -> None:  # pragma: no cover
+    """Writes the PD targets (reference frame t plus the clipped residuals) into ``ctrl[:26]``
+    and, when the action has 32 entries, the compensation wrench into `wrench` and `xfrc_row`
+    (the object's row of ``data.xfrc_applied``)."""
+    n = pd_scale.shape[0]
+    for j in range(n):
+        ctrl[j] = ref_qpos[t, j] + pd_scale[j] * min(max(action[j], -1.0), 1.0)
+    if action.shape[0] > n:
+        for j in range(6):
+            value = wrench_scale[j] * min(max(action[n + j], -1.0), 1.0)
+            wrench[j] = value
+            xfrc_row[j] = value
+
+
+@numba.njit(cache=True, nogil=True)
+def _norm3(v: np.ndarray, at: int) -> float:  # pragma: no cover
+    return math.sqrt(v[at] * v[at] + v[at + 1] * v[at + 1] + v[at + 2] * v[at + 2])
+
+
+@numba.njit(cache=True, nogil=True)
+def post_step(
+    obs: np.ndarray,
+    record: np.ndarray,
+    velocity_state: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    xpos: np.ndarray,
+    xquat: np.ndarray,
+    xmat: np.ndarray,
+    xipos: np.ndarray,
+    ximat: np.ndarray,
+    site_xpos: np.ndarray,
+    cvel: np.ndarray,
+    subtree_com: np.ndarray,
+    warnings: np.ndarray,
+    nan_warnings: np.ndarray,
+    con_geom: np.ndarray,
+    con_frame: np.ndarray,
+    con_pos: np.ndarray,
+    con_dist: np.ndarray,
+    roles: np.ndarray,
+    geom_bodyid: np.ndarray,
+    body_rootid: np.ndarray,
+    bodies: np.ndarray,
+    sites: np.ndarray,
+    obj_body: int,
+    obj_dof: int,
+    mass: float,
+    principal: np.ndarray,
+    gravity: np.ndarray,
+    ref_qpos: np.ndarray,
+    ref_qvel: np.ndarray,
+    ref_root_pos: np.ndarray,
+    ref_root_rot: np.ndarray,
+    ref_points: np.ndarray,
+    ref_body_quat: np.ndarray,
+    ref_obj_pos: np.ndarray,
+    ref_obj_quat: np.ndarray,
+    ref_obj_rot: np.ndarray,
+    ref_obj_vel: np.ndarray,
+    ref_obj_omega: np.ndarray,
+    t: int,
+    future: int,
+    bound: float,
+    fps: float,
+    physics_mode: int,
+    wrench: np.ndarray,
+    qp_params: np.ndarray,
+    columns: np.ndarray,
+    lower: np.ndarray,
+    points: np.ndarray,
+    qp_wrench: np.ndarray,
+    multipliers: np.ndarray,
+    reward_params: np.ndarray,
+    thresholds: np.ndarray,
+    stages: int,
+) -> int:  # pragma: no cover
+    """Everything an env step does after the simulator, against reference frame t.
+
+    Expects MuJoCo's state after `mj_step` and `mj_kinematics` (contacts and ``cvel`` of the last
+    substep, poses of the new state). Writes `obs` (float32, `hoic.envs.observation`) and
+    `record` (`RECORD_NAMES`), and moves `velocity_state` (the object's centre-of-mass velocity
+    and world angular velocity at the previous step, (6,)) on to this step.
+
+    Args:
+        stages: Run stages 1..stages only (`ALL_STAGES` in the env; fewer to time them).
+
+    Returns:
+        One of the ``STEP_*`` codes.
+    """
+    for i in range(warnings.shape[0]):
+        if warnings[i] > 0:
+            for w in nan_warnings:
+                if warnings[w] > 0:
+                    return STEP_NAN
+            return STEP_WARNING
+    if not all_finite(qpos, qvel):
+        return STEP_NAN
+    # 1. contacts of the last substep
+    pos, normal, t1, t2, dist, _, _, v_rel, w_rel = read_contacts(
+        con_geom,
+        con_frame,
+        con_pos,
+        con_dist,
+        roles,
+        geom_bodyid,
+        body_rootid,
+        cvel,
+        subtree_com,
+        physics_mode == PHYSICS_QP,
+    )
+    count = dist.shape[0]
+    if physics_mode == PHYSICS_QP and count * int(qp_params[2]) * NUM_EDGES > lower.shape[0]:
+        return STEP_GROW
+    record[RESIDUAL_AT + 3] = count
+    if stages < 2:
+        return STEP_OK
+    # 2. the residual wrench of the motion's required wrench (paper Eq. 12-16)
+    result = STEP_OK
+    vel, omega = object_com_velocity(
+        qvel[obj_dof : obj_dof + 6], xmat[obj_body], xpos[obj_body], xipos[obj_body]
+    )
+    acc = (vel - velocity_state[:3]) * fps
+    alpha = (omega - velocity_state[3:]) * fps
+    mean_omega = 0.5 * (omega + velocity_state[3:])
+    velocity_state[:3] = vel
+    velocity_state[3:] = omega
+    residual = np.zeros(6)
+    outcome = QP_NO_MODEL
+    if physics_mode != PHYSICS_OFF:
+        force, torque = target_wrench(
+            mass, principal, ximat[obj_body], acc, mean_omega, alpha, gravity
+        )
+        if physics_mode == PHYSICS_COMPENSATION:
+            residual[:] = wrench
+        else:
+            num, code, _, _, _, _, _, solved = assemble_and_solve(
+                pos,
+                normal,
+                t1,
+                t2,
+                v_rel,
+                w_rel,
+                True,
+                force,
+                torque,
+                xipos[obj_body],
+                qp_params,
+                columns,
+                lower,
+                points,
+                qp_wrench,
+                multipliers,
+                True,
+            )
+            if num > 0 and code == EXIT_OK:
+                residual[:] = solved
+                outcome = QP_OPTIMAL
+            else:  # unexplained: the whole required wrench (until DAQP solves it)
+                residual[:3] = force
+                residual[3:] = torque
+                if num > 0:
+                    result = STEP_DAQP
+                    outcome = QP_FAILED
+                else:
+                    outcome = QP_NO_CONTACTS if num == 0 else QP_INVALID
+    f_res, t_res = _norm3(residual, 0), _norm3(residual, 3)
+    score = f_res + reward_params[8] * t_res
+    record[RESIDUAL_AT] = f_res
+    record[RESIDUAL_AT + 1] = t_res
+    record[RESIDUAL_AT + 2] = score
+    record[RESIDUAL_AT + 4] = outcome
+    if stages < 3:
+        return result
+    # 3. errors against frame t, reward, termination
+    errors = record[0:NUM_ERRORS]
+    tracking_errors(
+        errors,
+        qpos[:26],
+        qvel[:26],
+        xpos,
+        xquat,
+        xmat,
+        site_xpos,
+        bodies,
+        sites,
+        obj_body,
+        qvel[obj_dof : obj_dof + 6],
+        ref_qpos,
+        ref_qvel,
+        ref_points,
+        ref_body_quat,
+        ref_obj_pos,
+        ref_obj_quat,
+        ref_obj_vel,
+        ref_obj_omega,
+        t,
+    )
+    r_phys = 1.0 if physics_mode == PHYSICS_OFF else physics_value(score, reward_params)
+    reward_values(errors, r_phys, reward_params, record, TERMS_AT)
+    record[RESIDUAL_AT + 5] = first_exceeded(errors, thresholds)
+    if stages < 4:
+        return result
+    # 4. observation
+    observe(
+        obs,
+        qpos,
+        qvel,
+        xpos,
+        xmat,
+        site_xpos,
+        bodies,
+        sites,
+        obj_body,
+        qvel[obj_dof : obj_dof + 6],
+        ref_qpos,
+        ref_root_pos,
+        ref_root_rot,
+        ref_points,
+        ref_obj_pos,
+        ref_obj_rot,
+        t,
+        future,
+        bound,
+    )
+    return result

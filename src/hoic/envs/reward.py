@@ -22,10 +22,13 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from hoic.envs.config import RewardConfig, RewardForm
+
+FloatArray = NDArray[np.float64]
 
 REWARD_TERMS = (
     "r_pose",
@@ -41,43 +44,76 @@ REWARD_TERMS = (
     "r_phys",
     "reward",
 )
-"""Keys of `reward_terms`' result (also in the env's `info`)."""
+"""Keys of `reward_terms`' result (also in the env's `info`), the order of `reward_values`."""
+
+_PACKED = (
+    "k_pose",
+    "k_joint",
+    "k_orient",
+    "k_vel",
+    "k_opos",
+    "k_orot",
+    "k_ovel",
+    "k_phys",
+    "w_torque",
+    "w_pose",
+    "w_joint",
+    "w_orient",
+    "w_vel",
+    "w_opose",
+    "w_ovel",
+    "w_opos",
+    "w_orot",
+    "w_phys",
+)
+"""The `RewardConfig` fields in `pack_reward`'s order (then the form: 0 paper, 1 authors)."""
 
 
-def physics_term(score: float, config: RewardConfig) -> float:
+def pack_reward(config: RewardConfig) -> FloatArray:
+    """Returns the constants of `config` as the vector (19,) that `reward_values` reads."""
+    form = 0.0 if config.form is RewardForm.PAPER else 1.0
+    return np.array([getattr(config, name) for name in _PACKED] + [form])
+
+
+@numba.njit(cache=True, nogil=True)
+def physics_value(score: float, params: FloatArray) -> float:  # pragma: no cover
     """r_phys of a residual score ‖f_res‖ + w_torque ‖τ_res‖ (N); 0 when not finite."""
-    return math.exp(-config.k_phys * score) if math.isfinite(score) else 0.0
+    return math.exp(-params[7] * score) if math.isfinite(score) else 0.0
 
 
-def reward_terms(errors: NDArray[np.float64], r_phys: float, config: RewardConfig) -> dict:
-    """Returns every reward term and the total under `config.form` (keys: `REWARD_TERMS`).
+@numba.njit(cache=True, nogil=True)
+def reward_values(
+    errors: FloatArray, r_phys: float, params: FloatArray, out: FloatArray, at: int
+) -> None:  # pragma: no cover
+    """Writes the terms (`REWARD_TERMS` order) into ``out[at:at + 12]``; all 0 when the total
+    is not finite (a NaN error: the least reward).
 
     Args:
         errors: The tracking errors (9,), `kernels.ERROR_NAMES` order.
         r_phys: The physics term in [0, 1].
-        config: Kernels, weights and form.
+        params: `pack_reward`'s vector.
+        out: The destination.
+        at: Offset of the first term in `out`.
     """
-    e = errors.tolist()
-    c = config
-    r_pose = math.exp(-c.k_pose * e[0])
-    r_joint = math.exp(-c.k_joint * e[1])
-    r_orient = math.exp(-c.k_orient * e[3])
-    r_vel = math.exp(-c.k_vel * e[5])
-    r_opos = math.exp(-c.k_opos * e[6])
-    r_orot = math.exp(-c.k_orot * e[7])
-    r_ovel = math.exp(-c.k_ovel * e[8])
+    p = params
+    r_pose = math.exp(-p[0] * errors[0])
+    r_joint = math.exp(-p[1] * errors[1])
+    r_orient = math.exp(-p[2] * errors[3])
+    r_vel = math.exp(-p[3] * errors[5])
+    r_opos = math.exp(-p[4] * errors[6])
+    r_orot = math.exp(-p[5] * errors[7])
+    r_ovel = math.exp(-p[6] * errors[8])
     r_opose = r_opos * r_orot
-    hand_w = c.w_pose + c.w_joint + c.w_orient + c.w_vel
-    r_hand = c.w_pose * r_pose + c.w_joint * r_joint + c.w_orient * r_orient + c.w_vel * r_vel
-    r_hand /= hand_w
-    if c.form is RewardForm.PAPER:
-        r_object = (c.w_opose * r_opose + c.w_ovel * r_ovel) / (c.w_opose + c.w_ovel)
+    r_hand = (p[9] * r_pose + p[10] * r_joint + p[11] * r_orient + p[12] * r_vel) / (
+        p[9] + p[10] + p[11] + p[12]
+    )
+    if p[18] == 0.0:
+        r_object = (p[13] * r_opose + p[14] * r_ovel) / (p[13] + p[14])
         total = r_hand * r_object * r_phys
     else:
-        obj_w = c.w_opos + c.w_orot + c.w_ovel + c.w_phys
-        r_object = (
-            c.w_opos * r_opos + c.w_orot * r_orot + c.w_ovel * r_ovel + c.w_phys * r_phys
-        ) / obj_w
+        r_object = (p[15] * r_opos + p[16] * r_orot + p[14] * r_ovel + p[17] * r_phys) / (
+            p[15] + p[16] + p[14] + p[17]
+        )
         total = r_hand * r_object
     values = (
         r_pose,
@@ -93,7 +129,19 @@ def reward_terms(errors: NDArray[np.float64], r_phys: float, config: RewardConfi
         r_phys,
         total,
     )
-    out = dict(zip(REWARD_TERMS, values, strict=True))
-    if not math.isfinite(total):  # a NaN error: the least reward
-        out = dict.fromkeys(REWARD_TERMS, 0.0)
-    return out
+    finite = math.isfinite(total)
+    for i in range(12):
+        out[at + i] = values[i] if finite else 0.0
+
+
+def reward_terms(errors: FloatArray, r_phys: float, config: RewardConfig) -> dict[str, float]:
+    """Returns every reward term and the total under `config.form` (keys: `REWARD_TERMS`).
+
+    Args:
+        errors: The tracking errors (9,), `kernels.ERROR_NAMES` order.
+        r_phys: The physics term in [0, 1].
+        config: Kernels, weights and form.
+    """
+    out = np.empty(len(REWARD_TERMS))
+    reward_values(np.asarray(errors, dtype=np.float64), r_phys, pack_reward(config), out, 0)
+    return dict(zip(REWARD_TERMS, out.tolist(), strict=True))

@@ -3,10 +3,13 @@ authors' list, the object rotation one included, which their code compared with 
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from hoic.envs.config import TerminationConfig
+
+FloatArray = NDArray[np.float64]
 
 TERMINATION_REASONS = (
     "palm_position",
@@ -17,29 +20,29 @@ TERMINATION_REASONS = (
 )
 """The conditions, in the order they are checked; `check_termination` returns the first."""
 
-_ERROR_SLOT = {
-    "palm_position": 2,
-    "palm_rotation": 4,
-    "hand_points": 1,
-    "object_position": 6,
-    "object_rotation": 7,
-}
+ERROR_SLOTS = np.array([2, 4, 1, 6, 7], dtype=np.int64)
 """Position of each condition's error in `kernels.ERROR_NAMES`."""
 
 
-def exceeded(errors: NDArray[np.float64], config: TerminationConfig) -> list[str]:
-    """Returns every condition whose error exceeds its threshold (NaN errors exceed all)."""
+def pack_termination(config: TerminationConfig) -> FloatArray:
+    """Returns the thresholds in `TERMINATION_REASONS` order (5,), all +inf when termination
+    is off (a NaN error then still fires: the state is lost)."""
     if not config.enabled:
-        return []
-    out = []
-    for name in TERMINATION_REASONS:
-        value = errors[_ERROR_SLOT[name]]
-        if not value <= getattr(config, name):
-            out.append(name)
-    return out
+        return np.full(len(TERMINATION_REASONS), np.inf)
+    return np.array([getattr(config, name) for name in TERMINATION_REASONS])
 
 
-def check_termination(errors: NDArray[np.float64], config: TerminationConfig) -> str | None:
+@numba.njit(cache=True, nogil=True)
+def first_exceeded(errors: FloatArray, thresholds: FloatArray) -> int:  # pragma: no cover
+    """Returns the index (`TERMINATION_REASONS`) of the first condition whose error exceeds its
+    threshold (NaN exceeds every threshold), or −1."""
+    for i in range(ERROR_SLOTS.shape[0]):
+        if not errors[ERROR_SLOTS[i]] <= thresholds[i]:
+            return i
+    return -1
+
+
+def check_termination(errors: FloatArray, config: TerminationConfig) -> str | None:
     """Returns the first condition that fires (`TERMINATION_REASONS` order), or None."""
-    fired = exceeded(errors, config)
-    return fired[0] if fired else None
+    index = first_exceeded(np.asarray(errors, dtype=np.float64), pack_termination(config))
+    return None if index < 0 else TERMINATION_REASONS[index]

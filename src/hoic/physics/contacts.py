@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -80,20 +81,6 @@ def geom_roles(scene: Scene) -> IntArray:
     return roles
 
 
-def point_velocities(scene: Scene, bodies: IntArray, points_w: FloatArray) -> FloatArray:
-    """Returns the world velocity (K, 3) of material points of bodies, m/s.
-
-    Args:
-        scene: A scene whose `data.cvel` is current (after `mj_forward` or `mj_step`).
-        bodies: Body id per point (K,).
-        points_w: Points in the world frame (K, 3), m.
-    """
-    model, data = scene.model, scene.data
-    cvel = data.cvel[bodies]
-    origin = data.subtree_com[model.body_rootid[bodies]]
-    return cvel[:, 3:] + cross(cvel[:, :3], points_w - origin)
-
-
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
     """Row-wise cross product of (K, 3) arrays (`np.cross` costs ~15 µs per call)."""
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
@@ -101,6 +88,87 @@ def cross(a: FloatArray, b: FloatArray) -> FloatArray:
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def read_contacts(
+    geom: IntArray,
+    frame: FloatArray,
+    pos: FloatArray,
+    dist: FloatArray,
+    roles: IntArray,
+    geom_bodyid: IntArray,
+    body_rootid: IntArray,
+    cvel: FloatArray,
+    subtree_com: FloatArray,
+    velocity: bool,
+):  # pragma: no cover
+    """The hand–object rows of MuJoCo's contact arrays, oriented from the hand into the object.
+
+    Args:
+        geom, frame, pos, dist: ``data.contact``'s fields (ncon rows).
+        roles: `geom_roles` (ngeom,).
+        geom_bodyid, body_rootid: The model's arrays.
+        cvel, subtree_com: ``data.cvel`` (nbody, 6) and ``data.subtree_com`` (nbody, 3).
+        velocity: Whether to compute the relative velocities (zeros otherwise).
+
+    Returns:
+        The fields of `Contacts`, in its order: (pos, normal, tangent1, tangent2, dist,
+        hand_geom, object_geom, v_rel, omega_rel), K rows each.
+    """
+    ncon = geom.shape[0]
+    keep = np.empty(ncon, dtype=np.int64)
+    sign = np.empty(ncon)
+    k = 0
+    for i in range(ncon):
+        r0, r1 = roles[geom[i, 0]], roles[geom[i, 1]]
+        if r0 == HAND_ROLE and r1 == OBJECT_ROLE:
+            keep[k] = i
+            sign[k] = 1.0
+            k += 1
+        elif r0 == OBJECT_ROLE and r1 == HAND_ROLE:
+            keep[k] = i
+            sign[k] = -1.0
+            k += 1
+    p = np.empty((k, 3))
+    n = np.empty((k, 3))
+    t1 = np.empty((k, 3))
+    t2 = np.empty((k, 3))
+    d = np.empty(k)
+    hg = np.empty(k, dtype=np.int64)
+    og = np.empty(k, dtype=np.int64)
+    v = np.zeros((k, 3))
+    w = np.zeros((k, 3))
+    for j in range(k):
+        i = keep[j]
+        s = sign[j]
+        if s > 0:
+            hg[j], og[j] = geom[i, 0], geom[i, 1]
+        else:
+            hg[j], og[j] = geom[i, 1], geom[i, 0]
+        d[j] = dist[i]
+        for m in range(3):
+            p[j, m] = pos[i, m]
+            n[j, m] = s * frame[i, m]
+            t1[j, m] = frame[i, 3 + m]
+            t2[j, m] = s * frame[i, 6 + m]
+        if not velocity:
+            continue
+        # cvel is (ω, v) about the subtree centre of mass of the body's kinematic root.
+        bo, bh = geom_bodyid[og[j]], geom_bodyid[hg[j]]
+        co, ch = subtree_com[body_rootid[bo]], subtree_com[body_rootid[bh]]
+        vo, vh = cvel[bo], cvel[bh]
+        ao = np.empty(3)
+        ah = np.empty(3)
+        for m in range(3):
+            ao[m] = p[j, m] - co[m]
+            ah[m] = p[j, m] - ch[m]
+        v[j, 0] = (vo[3] + vo[1] * ao[2] - vo[2] * ao[1]) - (vh[3] + vh[1] * ah[2] - vh[2] * ah[1])
+        v[j, 1] = (vo[4] + vo[2] * ao[0] - vo[0] * ao[2]) - (vh[4] + vh[2] * ah[0] - vh[0] * ah[2])
+        v[j, 2] = (vo[5] + vo[0] * ao[1] - vo[1] * ao[0]) - (vh[5] + vh[0] * ah[1] - vh[1] * ah[0])
+        for m in range(3):
+            w[j, m] = vo[m] - vh[m]
+    return p, n, t1, t2, d, hg, og, v, w
 
 
 def hand_object_contacts(
@@ -113,48 +181,30 @@ def hand_object_contacts(
 
     Args:
         scene: A scene after `mj_forward` or `mj_step`.
-        velocity: Whether to compute `v_rel_w` (zeros otherwise).
+        velocity: Whether to compute `v_rel_w` and `omega_rel_w` (zeros otherwise).
         roles: The output of `geom_roles(scene)`, to skip recomputing it in a loop.
 
     Returns:
         The contacts, in MuJoCo's contact order.
     """
-    data = scene.data
-    ncon = int(data.ncon)
-    if ncon == 0:
+    model, data = scene.model, scene.data
+    if data.ncon == 0:
         return Contacts.empty()
     roles = geom_roles(scene) if roles is None else roles
     contact = data.contact
-    geoms = np.asarray(contact.geom[:ncon], dtype=np.int64).reshape(ncon, 2)
-    role = roles[geoms]
-    hand_first = (role[:, 0] == HAND_ROLE) & (role[:, 1] == OBJECT_ROLE)
-    hand_second = (role[:, 1] == HAND_ROLE) & (role[:, 0] == OBJECT_ROLE)
-    keep = np.flatnonzero(hand_first | hand_second)
-    if keep.size == 0:
-        return Contacts.empty()
-    frame = np.asarray(contact.frame[:ncon]).reshape(ncon, 9)[keep]
-    sign = np.where(hand_first[keep], 1.0, -1.0)[:, None]
-    pos = np.array(np.asarray(contact.pos[:ncon]).reshape(ncon, 3)[keep])
-    hand_geom = np.where(hand_first[keep], geoms[keep, 0], geoms[keep, 1])
-    object_geom = np.where(hand_first[keep], geoms[keep, 1], geoms[keep, 0])
-    if velocity:
-        body = scene.model.geom_bodyid
-        object_body, hand_body = body[object_geom], body[hand_geom]
-        v_rel = point_velocities(scene, object_body, pos) - point_velocities(scene, hand_body, pos)
-        omega_rel = data.cvel[object_body, :3] - data.cvel[hand_body, :3]
-    else:
-        v_rel = np.zeros_like(pos)
-        omega_rel = np.zeros_like(pos)
     return Contacts(
-        pos_w=pos,
-        normal_w=frame[:, 0:3] * sign,
-        tangent1_w=np.array(frame[:, 3:6]),
-        tangent2_w=frame[:, 6:9] * sign,
-        dist=np.array(np.asarray(contact.dist[:ncon])[keep]),
-        hand_geom=hand_geom,
-        object_geom=object_geom,
-        v_rel_w=v_rel,
-        omega_rel_w=omega_rel,
+        *read_contacts(
+            contact.geom,
+            contact.frame,
+            contact.pos,
+            contact.dist,
+            roles,
+            model.geom_bodyid,
+            model.body_rootid,
+            data.cvel,
+            data.subtree_com,
+            velocity,
+        )
     )
 
 

@@ -159,6 +159,41 @@ class DualSolver:
         self._multipliers = np.zeros(capacity)
         self._points = np.zeros((capacity // NUM_EDGES, 3))
 
+    def params(self, config: SurfaceContactConfig) -> FloatArray:
+        """Returns the packed contact model (`dual_problem.pack_params`), cached per config."""
+        cached = self._params.get(id(config))
+        if cached is None or cached[0] is not config:
+            if len(self._params) > 64:
+                self._params.clear()
+            cached = self._params[id(config)] = (config, pack_params(config))
+        return cached[1]
+
+    def workspace(self, rows: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Returns the buffers of the compiled assembly and solve, grown to hold `rows` dual
+        constraints: (columns (6, C), lower (C,), points (C/4, 3), multipliers (C,)).
+
+        For callers that run `assemble_and_solve` inside their own compiled code; a later call
+        with more rows may replace the buffers.
+        """
+        if rows > self._capacity:
+            self._allocate(1 << (rows - 1).bit_length())
+        return self._columns, self._lower, self._points, self._multipliers
+
+    def solve_assembled(
+        self, wrench: FloatArray, rows: int, params: FloatArray
+    ) -> tuple[int, FloatArray, FloatArray, float, FloatArray] | None:
+        """Solves the dual already assembled in the `workspace` buffers with DAQP.
+
+        Args:
+            wrench: The scaled target wrench (6,) of the assembly.
+            rows: The assembled constraints.
+            params: The packed contact model of the assembly.
+
+        Returns:
+            (iterations, λ, forces, objective, residual (6,)), or None when DAQP fails.
+        """
+        return self._solve_daqp(wrench, rows, params[3])
+
     def solve(
         self,
         contacts: Contacts,
@@ -188,15 +223,8 @@ class DualSolver:
                 _vector(compensation_torque, torque),
                 SolverStatus.NO_MODEL,
             )
-        cached = self._params.get(id(config))
-        if cached is None or cached[0] is not config:
-            if len(self._params) > 64:
-                self._params.clear()
-            cached = self._params[id(config)] = (config, pack_params(config))
-        params = cached[1]
-        needed = contacts.count * int(params[2]) * NUM_EDGES
-        if needed > self._capacity:
-            self._allocate(1 << (needed - 1).bit_length())
+        params = self.params(config)
+        self.workspace(contacts.count * int(params[2]) * NUM_EDGES)
         omega = contacts.omega_rel_w
         wrench = np.empty(6)
         num, code, iterations, _, lam, forces, objective, residual = assemble_and_solve(
@@ -225,7 +253,7 @@ class DualSolver:
         if self.backend is Backend.DAQP or code != EXIT_OK:
             if code != EXIT_OK:
                 logger.debug("dual active set stopped (code %d); solving with DAQP", code)
-            solved = self._solve_daqp(wrench, num, params[3])
+            solved = self.solve_assembled(wrench, num, params)
             if solved is None:
                 return _unexplained(force, torque, SolverStatus.FAILED)
             iterations, lam, forces, objective, residual = solved
