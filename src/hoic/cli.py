@@ -133,6 +133,43 @@ def _audit(args: argparse.Namespace) -> None:
             print(f"wrote {path}")
 
 
+def _train(args: argparse.Namespace) -> None:
+    from dataclasses import replace
+
+    from hoic.train import Backend, TrainConfig
+    from hoic.train.trainer import read_config_file, train
+
+    config = read_config_file(args.config) if args.config else None
+    if not args.resume or args.samples or args.workers or args.backend:
+        config = config or TrainConfig()
+        if args.samples:
+            config = replace(config, samples=args.samples)
+        if args.workers:
+            config = replace(config, workers=args.workers)
+        if args.backend:
+            config = replace(config, backend=Backend(args.backend), ray_address=args.address)
+    print(f"run folder: {args.out} (TensorBoard: tensorboard --logdir {args.out / 'tensorboard'})")
+    result = train(args.object, args.data, args.out, config, resume=args.resume)
+    state = "interrupted" if result.interrupted else "done"
+    print(
+        f"{state}: {result.iterations} iterations, {result.samples:,} samples; "
+        f"checkpoint {result.checkpoint}"
+    )
+
+
+def _policy_export(args: argparse.Namespace) -> None:
+    from hoic.policy import export_policy
+
+    tensors, meta = export_policy(args.run, args.out)
+    print(f"wrote {tensors} and {meta}")
+
+
+def _policy_info(args: argparse.Namespace) -> None:
+    from hoic.policy import describe_policy
+
+    print(describe_policy(args.policy))
+
+
 def _add_generation_options(parser: argparse.ArgumentParser) -> None:
     """The options shared by `data synth` and `data benchmark`."""
     parser.add_argument("--seed", type=int, default=0, help="seed of the run")
@@ -229,6 +266,27 @@ def _build_parser() -> argparse.ArgumentParser:
     audit.add_argument("file", type=Path, help="sequence .npz file (hoic.sequence/1)")
     audit.add_argument("--json", type=Path, help="write the summary as JSON here")
     audit.add_argument("--plot", type=Path, help="write a PNG of the residuals over time here")
+
+    training = add(commands, "train", _train, "train an imitation policy with PPO")
+    training.add_argument("--object", required=True, help="object name")
+    training.add_argument(
+        "--data", required=True, type=Path, help="folder of kinematic .npz sequences"
+    )
+    training.add_argument("--config", type=Path, help="JSON file of TrainConfig overrides")
+    training.add_argument("--samples", type=int, help="total transitions (default 2,000,000)")
+    training.add_argument("--workers", type=int, help="rollout workers (default 2)")
+    training.add_argument("--out", type=Path, default=Path("runs/train"), help="run folder")
+    training.add_argument("--resume", action="store_true", help="continue the run in --out")
+    training.add_argument("--backend", choices=("local", "ray"), help="where workers run")
+    training.add_argument("--address", help="Ray cluster address (with --backend ray)")
+
+    policy = commands.add_parser("policy", help="exported inference policies")
+    policy_commands = policy.add_subparsers(dest="policy_command", required=True, metavar="ACTION")
+    export = add(policy_commands, "export", _policy_export, "export a run's policy")
+    export.add_argument("run", type=Path, help="training run folder")
+    export.add_argument("--out", required=True, type=Path, help="output name (no suffix)")
+    info = add(policy_commands, "info", _policy_info, "describe an exported policy")
+    info.add_argument("policy", type=Path, help="policy .json or .safetensors")
 
     demo = add(commands, "demo", _demo, "run the demonstration on the bundled data")
     demo.add_argument("--out", default="demo-output", help="output folder")

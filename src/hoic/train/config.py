@@ -1,0 +1,146 @@
+"""Training configuration: PPO (paper and authors' code, `docs/train.md`), workers, schedule."""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+from hoic.envs.config import EnvConfig
+from hoic.errors import ConfigError
+
+
+class Precision(enum.Enum):
+    """Arithmetic of the PPO update's matrix products (the weights stay float32).
+
+    Attributes:
+        AUTO: bfloat16 where the CPU has bfloat16 matrix units (AMX) or on a GPU, else float32.
+        FLOAT32: float32 throughout.
+        BFLOAT16: bfloat16 autocast of the networks' layers.
+    """
+
+    AUTO = "auto"
+    FLOAT32 = "float32"
+    BFLOAT16 = "bfloat16"
+
+
+class Backend(enum.Enum):
+    """Where the rollout workers run.
+
+    Attributes:
+        LOCAL: Processes on this machine.
+        RAY: Ray actors on a cluster (`TrainConfig.ray_address`).
+    """
+
+    LOCAL = "local"
+    RAY = "ray"
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO as in the authors' code (full-batch epochs, one value and one policy step each).
+
+    Attributes:
+        samples_per_iteration: Transitions collected per update (split over the envs).
+        epochs: Optimisation epochs per update.
+        minibatches: Steps per epoch: 1 is the authors' full-batch epoch (one value step, then
+            one policy step); more shuffles the batch into that many minibatches, each with a
+            value and a policy step.
+        gamma: Discount.
+        gae_lambda: GAE λ.
+        clip: PPO ratio clip ε.
+        log_std: Fixed log standard deviation of the Gaussian policy (every action entry).
+        policy_hidden: Hidden layer widths of the policy MLP (GELU after each).
+        value_hidden: Hidden layer widths of the value MLP.
+        policy_lr: Adam learning rate of the policy.
+        value_lr: Adam learning rate of the value function.
+        max_grad_norm: Gradient-norm clip of the policy step.
+        end_bonus: Reward added when an episode reaches the end of its sequence, as the average
+            step reward of the previous iteration × γ/(1−γ) (the authors'); the episode then ends
+            without bootstrapping. False bootstraps the value there instead.
+        observation_clip: The normalised observation is clipped to ± this.
+        chunk_size: Rows per forward/backward chunk (gradients accumulate over the full batch).
+        precision: Arithmetic of the update.
+    """
+
+    samples_per_iteration: int = 50_000
+    epochs: int = 5
+    minibatches: int = 1
+    gamma: float = 0.95
+    gae_lambda: float = 0.95
+    clip: float = 0.2
+    log_std: float = -2.3
+    policy_hidden: tuple[int, ...] = (512, 256)
+    value_hidden: tuple[int, ...] = (512, 256)
+    policy_lr: float = 5e-5
+    value_lr: float = 3e-4
+    max_grad_norm: float = 40.0
+    end_bonus: bool = True
+    observation_clip: float = 5.0
+    chunk_size: int = 4096
+    precision: Precision = Precision.AUTO
+
+    def __post_init__(self) -> None:
+        checks = {
+            "samples_per_iteration": self.samples_per_iteration >= 1,
+            "epochs": self.epochs >= 1,
+            "minibatches": self.minibatches >= 1,
+            "gamma": 0.0 <= self.gamma < 1.0,
+            "gae_lambda": 0.0 <= self.gae_lambda <= 1.0,
+            "clip": self.clip > 0.0,
+            "log_std": math.isfinite(self.log_std),
+            "policy_lr": self.policy_lr > 0.0,
+            "value_lr": self.value_lr > 0.0,
+            "max_grad_norm": self.max_grad_norm > 0.0,
+            "observation_clip": self.observation_clip > 0.0,
+            "chunk_size": self.chunk_size >= 1,
+            "policy_hidden": all(w >= 1 for w in self.policy_hidden),
+            "value_hidden": all(w >= 1 for w in self.value_hidden),
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise ConfigError(f"PPOConfig.{name} = {getattr(self, name)!r} is out of range")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A training run.
+
+    Attributes:
+        ppo: The PPO settings.
+        env: The imitation env (its curriculum is driven by the iteration count).
+        samples: Total transitions to train on (the run stops after the iteration that
+            reaches it).
+        workers: Rollout worker processes (or Ray actors).
+        envs_per_worker: Envs each worker steps in turn; their policy queries form one batch.
+        seed: Seeds the networks, the envs and the exploration noise.
+        checkpoint_every: Iterations between checkpoints (one is also written at exit).
+        backend: Where the workers run.
+        ray_address: The Ray cluster to join (`ray.init(address=...)`); None starts a local one.
+    """
+
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    samples: int = 2_000_000
+    workers: int = 2
+    envs_per_worker: int = 4
+    seed: int = 1
+    checkpoint_every: int = 10
+    backend: Backend = Backend.LOCAL
+    ray_address: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("samples", "workers", "envs_per_worker", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"TrainConfig.{name} = {getattr(self, name)} must be ≥ 1")
+
+    @property
+    def steps_per_env(self) -> int:
+        """Steps each env takes per iteration (the batch is rounded up to fill every env)."""
+        envs = self.workers * self.envs_per_worker
+        return -(-self.ppo.samples_per_iteration // envs)
+
+    @property
+    def batch_size(self) -> int:
+        """Transitions per iteration."""
+        return self.steps_per_env * self.workers * self.envs_per_worker

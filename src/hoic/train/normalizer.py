@@ -1,0 +1,62 @@
+"""The running observation normaliser (the authors' ZFilter, updated with every batch)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class RunningNormalizer:
+    """Running mean and variance of observations; normalises to (o − μ)/σ clipped to ± clip.
+
+    The statistics are updated by the learner with each iteration's whole batch (exact
+    parallel-variance merge), so every worker's samples count; workers use them frozen.
+
+    Args:
+        size: Observation size.
+        clip: Clip of the normalised values.
+    """
+
+    def __init__(self, size: int, clip: float = 5.0) -> None:
+        self.clip = float(clip)
+        self.count = 0.0
+        self.mean = np.zeros(size)
+        self.m2 = np.zeros(size)
+
+    @property
+    def std(self) -> FloatArray:
+        """Standard deviation per entry (1 before any data; never below 1e-8)."""
+        if self.count < 2:
+            return np.ones_like(self.mean)
+        return np.sqrt(np.maximum(self.m2 / (self.count - 1.0), 1e-16))
+
+    def update(self, batch: NDArray) -> None:
+        """Adds a batch of observations (N, size)."""
+        batch = np.asarray(batch, dtype=np.float64)
+        n = float(batch.shape[0])
+        if n == 0:
+            return
+        mean = batch.mean(axis=0)
+        m2 = ((batch - mean) ** 2).sum(axis=0)
+        total = self.count + n
+        delta = mean - self.mean
+        self.mean = self.mean + delta * (n / total)
+        self.m2 = self.m2 + m2 + delta * delta * (self.count * n / total)
+        self.count = total
+
+    def normalize(self, observation: NDArray) -> NDArray[np.float32]:
+        """Returns the normalised, clipped observations (float32, same shape)."""
+        out = (observation - self.mean) / self.std
+        return np.clip(out, -self.clip, self.clip).astype(np.float32)
+
+    def state(self) -> dict[str, NDArray]:
+        """Returns the arrays that define the normaliser (count as a 0-d array)."""
+        return {"count": np.array(self.count), "mean": self.mean.copy(), "m2": self.m2.copy()}
+
+    def load_state(self, state: dict[str, NDArray]) -> None:
+        """Restores `state()`'s arrays."""
+        self.count = float(state["count"])
+        self.mean = np.array(state["mean"], dtype=np.float64)
+        self.m2 = np.array(state["m2"], dtype=np.float64)

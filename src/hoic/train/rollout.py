@@ -1,0 +1,171 @@
+"""Rollout workers: each steps a few envs with a local copy of the policy and returns whole
+segments (never one message per step).
+
+An iteration's collection is a pure function of the policy weights, the normaliser, the run's
+seed and the iteration number: every iteration resets each env with a seed drawn from
+``(seed, iteration, worker)`` and draws the exploration noise from the same generator. That is
+what makes `--resume` exact without saving simulator states.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from hoic.envs.kernels import ERROR_NAMES
+from hoic.envs.reward import REWARD_TERMS
+from hoic.envs.termination import TERMINATION_REASONS
+from hoic.train.config import TrainConfig
+from hoic.train.networks import GaussianPolicy
+from hoic.train.normalizer import RunningNormalizer
+
+LOGGED_INFO = (*REWARD_TERMS, *ERROR_NAMES, "residual_force", "residual_torque", "num_contacts")
+"""`info` entries whose per-step means a segment reports."""
+ENDINGS = (*TERMINATION_REASONS, "nan", "warning", "terminated", "end_of_sequence")
+"""Ways an episode ends; a segment counts each (``terminated``: an env that names no reason)."""
+
+EnvFactory = Callable[[], gym.Env]
+"""Builds one env (picklable, e.g. a `functools.partial` of `HOImitationEnv`)."""
+
+
+@dataclass
+class Segment:
+    """What one worker collected in one iteration: T steps of each of its M envs.
+
+    Attributes:
+        observations: Raw observations before each step (T, M, O), float32.
+        actions: The sampled actions, before the env's clipping (T, M, A), float32.
+        rewards: (T, M).
+        terminated: The step ended the episode by failure (T, M).
+        truncated: The step reached the end of the sequence (T, M).
+        final_observations: The observation after the last step (M, O), for bootstrapping.
+        truncation_index: (step, env) of each truncation (K, 2).
+        truncation_observations: The observation each truncation ended on (K, O).
+        stats: Sums for logging: ``info/<key>`` sums over steps, ``end/<reason>`` counts,
+            ``episodes``, ``episode_length`` and ``episode_return`` sums over finished episodes.
+    """
+
+    observations: NDArray[np.float32]
+    actions: NDArray[np.float32]
+    rewards: NDArray[np.float64]
+    terminated: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+    final_observations: NDArray[np.float32]
+    truncation_index: NDArray[np.int64]
+    truncation_observations: NDArray[np.float32]
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+def iteration_generator(seed: int, iteration: int, worker: int) -> np.random.Generator:
+    """The generator of one worker's resets and noise in one iteration."""
+    return np.random.default_rng(np.random.SeedSequence([seed, iteration, worker]))
+
+
+class RolloutWorker:
+    """Steps `envs_per_worker` envs with a local copy of the policy.
+
+    Envs with a ``set_curriculum_iteration`` method (`HOImitationEnv`) get the iteration at
+    every collection.
+
+    Args:
+        make_env: Builds one env (Box observations and actions).
+        config: The run's configuration.
+        index: This worker's number (0-based; part of its seeds).
+    """
+
+    def __init__(self, make_env: EnvFactory, config: TrainConfig, index: int) -> None:
+        torch.set_num_threads(1)
+        self.config = config
+        self.index = index
+        self.envs = [make_env() for _ in range(config.envs_per_worker)]
+        obs_size = int(self.envs[0].observation_space.shape[0])
+        self.num_actions = int(self.envs[0].action_space.shape[0])
+        self.policy = GaussianPolicy(
+            obs_size, self.num_actions, config.ppo.policy_hidden, config.ppo.log_std
+        )
+        self.policy.eval()
+        self.normalizer = RunningNormalizer(obs_size, config.ppo.observation_clip)
+
+    def collect(
+        self,
+        policy_state: dict[str, NDArray],
+        normalizer_state: dict[str, NDArray],
+        iteration: int,
+    ) -> Segment:
+        """Collects `config.steps_per_env` steps of every env with the given policy.
+
+        Args:
+            policy_state: The policy's `state_dict` as numpy arrays.
+            normalizer_state: The normaliser's `state()`.
+            iteration: The iteration number (seeds, curriculum).
+        """
+        self.policy.load_state_dict({k: torch.from_numpy(v) for k, v in policy_state.items()})
+        self.normalizer.load_state(normalizer_state)
+        steps, envs = self.config.steps_per_env, self.envs
+        m = len(envs)
+        obs_size = self.normalizer.mean.shape[0]
+        num_actions = self.num_actions
+        observations = np.empty((steps, m, obs_size), dtype=np.float32)
+        actions = np.empty((steps, m, num_actions), dtype=np.float32)
+        rewards = np.zeros((steps, m))
+        terminated = np.zeros((steps, m), dtype=bool)
+        truncated = np.zeros((steps, m), dtype=bool)
+        trunc_index: list[tuple[int, int]] = []
+        trunc_obs: list[NDArray[np.float32]] = []
+        stats = dict.fromkeys([f"info/{k}" for k in LOGGED_INFO], 0.0)
+        stats.update(dict.fromkeys([f"end/{k}" for k in ENDINGS], 0.0))
+        stats.update(episodes=0.0, episode_length=0.0, episode_return=0.0)
+        rng = iteration_generator(self.config.seed, iteration, self.index)
+        std = float(np.exp(self.config.ppo.log_std))
+        current = np.empty((m, obs_size), dtype=np.float32)
+        lengths = np.zeros(m)
+        returns = np.zeros(m)
+        for k, env in enumerate(envs):
+            curriculum = getattr(env.unwrapped, "set_curriculum_iteration", None)
+            if curriculum is not None:
+                curriculum(iteration)
+            current[k], _ = env.reset(seed=int(rng.integers(1 << 63)))
+        with torch.no_grad():
+            for t in range(steps):
+                observations[t] = current
+                mean = self.policy(torch.from_numpy(self.normalizer.normalize(current))).numpy()
+                action = mean + std * rng.standard_normal(mean.shape).astype(np.float32)
+                actions[t] = action
+                for k, env in enumerate(envs):
+                    obs, reward, term, trunc, info = env.step(action[k])
+                    rewards[t, k] = float(reward)
+                    lengths[k] += 1
+                    returns[k] += reward
+                    for key in LOGGED_INFO:
+                        stats[f"info/{key}"] += float(info.get(key, 0.0))
+                    if term or trunc:
+                        terminated[t, k], truncated[t, k] = term, trunc
+                        ending = info.get("termination") or "terminated"
+                        ending = ending if term else "end_of_sequence"
+                        stats[f"end/{ending}"] += 1.0
+                        stats["episodes"] += 1.0
+                        stats["episode_length"] += lengths[k]
+                        stats["episode_return"] += returns[k]
+                        lengths[k] = returns[k] = 0.0
+                        if trunc:
+                            trunc_index.append((t, k))
+                            trunc_obs.append(obs)
+                        obs, _ = env.reset(seed=int(rng.integers(1 << 63)))
+                    current[k] = obs
+        stats["steps"] = float(steps * m)
+        return Segment(
+            observations=observations,
+            actions=actions,
+            rewards=rewards,
+            terminated=terminated,
+            truncated=truncated,
+            final_observations=current.copy(),
+            truncation_index=np.array(trunc_index, dtype=np.int64).reshape(-1, 2),
+            truncation_observations=np.array(trunc_obs, dtype=np.float32).reshape(-1, obs_size),
+            stats=stats,
+        )
