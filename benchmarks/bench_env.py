@@ -33,6 +33,7 @@ from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs import HOImitationEnv
 from hoic.envs.env import PROFILE_STAGES
+from hoic.io_utils import write_text_atomic
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
@@ -135,10 +136,7 @@ def main() -> None:
             f"{r['ratio']:6.3f}  " + " ".join(f"{r['breakdown_us'][p]:6.1f}" for p in phases)
         )
     if args.json:
-        tmp = f"{args.json}.tmp"
-        with open(tmp, "w") as f:
-            json.dump({"results": results}, f, indent=2)
-        os.replace(tmp, args.json)
+        write_text_atomic(args.json, json.dumps({"results": results}, indent=2))
 
 
 if __name__ == "__main__":

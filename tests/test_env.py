@@ -372,7 +372,7 @@ def test_reference_velocities_are_world_frame(box_env: HOImitationEnv) -> None:
     ref = box_env.references[0]
     t = 20
     rot = quat_to_matrix(ref.obj_quat)
-    omega_b = ref.object_qvel(t)[3:]
+    omega_b = ref.obj_qvel[t, 3:]
     np.testing.assert_allclose(rot[t] @ omega_b, ref.obj_omega[t], atol=1e-12)
     again = build_reference(box_env.scene, gt_reference())
     np.testing.assert_array_equal(again.points, ref.points)
@@ -384,3 +384,15 @@ def test_rot6d_round_trip() -> None:
     quat /= np.linalg.norm(quat, axis=1, keepdims=True)
     mats = quat_to_matrix(quat)
     np.testing.assert_allclose(rot6d_to_matrix(matrix_to_rot6d(mats)), mats, atol=1e-12)
+
+
+def test_envs_sharing_a_model_step_like_separate_ones(box_ref: Sequence) -> None:
+    first = HOImitationEnv("box", [box_ref])
+    shared = HOImitationEnv("box", [box_ref], model=first.scene.model)
+    separate = HOImitationEnv("box", [box_ref])
+    assert shared.scene.model is first.scene.model
+    assert shared.scene.data is not first.scene.data
+    rollout(first, 3, 10)  # the other env's steps must not leak into this one's
+    a, b = rollout(shared, 4, 30), rollout(separate, 4, 30)
+    for x, y in zip(a[0], b[0], strict=True):
+        np.testing.assert_array_equal(x, y)

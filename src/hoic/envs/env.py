@@ -42,6 +42,9 @@ _NAN_WARNINGS = np.array(
 )
 """MuJoCo's own checks for NaN or exploding state (it resets the data when they fire)."""
 
+_RESET_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+"""What a reset restores: time, positions, velocities, actuators, warm start and inputs."""
+
 PROFILE_STAGES = ("contacts", "qp", "reward", "observation")
 """The stages of the compiled post-step (`kernels.post_step`), in order."""
 
@@ -108,6 +111,8 @@ class HOImitationEnv(gym.Env):
             `policy_frequency` fps, all with one hand scale.
         config: The env configuration; `EnvConfig()` if None.
         render_mode: Only None is supported (use `hoic.render` on `scene`).
+        model: The scene model of another env of this object and config to share
+            (`build_scene`'s `model`); envs stepped in turn in one process run faster on one.
 
     Attributes:
         scene: The simulated scene.
@@ -129,6 +134,8 @@ class HOImitationEnv(gym.Env):
         sequences: SequenceOf[Sequence],
         config: EnvConfig | None = None,
         render_mode: str | None = None,
+        *,
+        model: mujoco.MjModel | None = None,
     ) -> None:
         super().__init__()
         if render_mode is not None:
@@ -145,7 +152,7 @@ class HOImitationEnv(gym.Env):
             timestep=config.timestep,
             hand=replace(config.scene.hand, scale=hand_scale),
         )
-        self.scene: Scene = build_scene(object_name, scene_config)
+        self.scene: Scene = build_scene(object_name, scene_config, model)
         index = self.scene.index
         if not (
             np.array_equal(index.hand_qpos, np.arange(26))
@@ -228,6 +235,10 @@ class HOImitationEnv(gym.Env):
         )
         self._ctrl = data.ctrl
         self._xfrc_row = data.xfrc_applied[self._obj]
+        self._warnings = data.warning.number
+        fresh = mujoco.MjData(model)
+        self._reset_state = np.empty(mujoco.mj_stateSize(model, _RESET_STATE))
+        mujoco.mj_getState(model, fresh, self._reset_state, _RESET_STATE)
 
     @property
     def reward_config(self) -> RewardConfig:
@@ -290,14 +301,16 @@ class HOImitationEnv(gym.Env):
         ref = self._ref = self.references[k]
         self._sequence, self._t, self._done = k, s, False
         model, data, index = self.scene.model, self.scene.data, self.scene.index
-        mujoco.mj_resetData(model, data)
+        # mj_resetData's effect on everything stepping reads, without clearing its whole arena
+        mujoco.mj_setState(model, data, self._reset_state, _RESET_STATE)
+        self._warnings[:] = 0
         data.qpos[:26] = ref.hand_qpos[s]
         data.qpos[index.object_qpos[:3]] = ref.obj_pos[s]
         data.qpos[index.object_qpos[3:]] = ref.obj_quat[s]
         data.qvel[:26] = ref.hand_qvel[s]
-        data.qvel[self._obj_qvel] = ref.object_qvel(s)
+        data.qvel[self._obj_qvel] = ref.obj_qvel[s]
         data.ctrl[:26] = ref.hand_qpos[s]
-        mujoco.mj_forward(model, data)
+        mujoco.mj_kinematics(model, data)  # poses for the observation; mj_step does the rest
         body = self._obj
         self._velocity_state[:3], self._velocity_state[3:] = kernels.object_com_velocity(
             data.qvel[self._obj_qvel], data.xmat[body], data.xpos[body], data.xipos[body]

@@ -3,7 +3,7 @@ forward kinematics of the hand, and the object's pose and velocity, per frame.
 
 Velocities are finite differences at the sequence's rate (central, second-order one-sided at the
 ends). Angular velocities are in the **world** frame; MuJoCo's free joint stores the object's
-angular velocity in its body frame, so `object_qvel` converts deliberately.
+angular velocity in its body frame, so `obj_qvel` converts deliberately.
 """
 
 from __future__ import annotations
@@ -46,6 +46,8 @@ class Reference:
         obj_rot: Object orientation (T, 3, 3).
         obj_vel: Velocity of the object's body origin (T, 3), m/s.
         obj_omega: Object angular velocity (T, 3), rad/s, world frame.
+        obj_qvel: The free-joint velocity (T, 6) in MuJoCo's convention: linear (world, m/s),
+            angular (object body frame, rad/s).
     """
 
     fps: float
@@ -60,16 +62,12 @@ class Reference:
     obj_rot: FloatArray
     obj_vel: FloatArray
     obj_omega: FloatArray
+    obj_qvel: FloatArray
 
     @property
     def num_frames(self) -> int:
         """Number of frames T."""
         return int(self.hand_qpos.shape[0])
-
-    def object_qvel(self, t: int) -> FloatArray:
-        """The free-joint velocity (6,) of frame t in MuJoCo's convention: linear (world, m/s),
-        angular (object body frame, rad/s)."""
-        return np.concatenate([self.obj_vel[t], self.obj_rot[t].T @ self.obj_omega[t]])
 
 
 def _derivative(x: FloatArray, fps: float) -> FloatArray:
@@ -107,6 +105,9 @@ def build_reference(scene: Scene, sequence: Sequence) -> Reference:
         points[t, len(bodies) :] = data.site_xpos[index.fingertip_sites]
         body_quat[t] = data.xquat[bodies]
     fps = float(sequence.fps)
+    obj_rot = quat_to_matrix(obj_quat)
+    obj_vel = _derivative(np.asarray(sequence.obj_pos, dtype=np.float64), fps)
+    obj_omega = world_angular_velocity(obj_quat, fps)
     return Reference(
         fps=fps,
         hand_qpos=qpos,
@@ -117,7 +118,10 @@ def build_reference(scene: Scene, sequence: Sequence) -> Reference:
         body_quat=quat_normalize(body_quat),
         obj_pos=np.array(sequence.obj_pos, dtype=np.float64),
         obj_quat=obj_quat,
-        obj_rot=quat_to_matrix(obj_quat),
-        obj_vel=_derivative(np.asarray(sequence.obj_pos, dtype=np.float64), fps),
-        obj_omega=world_angular_velocity(obj_quat, fps),
+        obj_rot=obj_rot,
+        obj_vel=obj_vel,
+        obj_omega=obj_omega,
+        obj_qvel=np.concatenate(
+            [obj_vel, np.stack([r.T @ w for r, w in zip(obj_rot, obj_omega, strict=True)])], axis=1
+        ),
     )

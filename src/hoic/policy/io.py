@@ -22,7 +22,7 @@ from hoic.io_utils import atomic_path, write_text_atomic
 from hoic.train.checkpoint import latest_checkpoint, load_checkpoint
 from hoic.train.config import TrainConfig
 from hoic.train.networks import GaussianPolicy
-from hoic.train.normalizer import RunningNormalizer
+from hoic.train.normalizer import RunningNormalizer, normalize
 
 FORMAT = "hoic.policy/1"
 
@@ -147,11 +147,9 @@ class Policy:
     def act(self, observation: NDArray) -> NDArray[np.float32]:
         """The mean action (..., A) for raw observations (..., O)."""
         clip = float(self.meta["observation_clip"])
-        normalized = np.clip(
-            (observation - self.normalizer_mean) / self.normalizer_std, -clip, clip
-        )
+        normalized = normalize(observation, self.normalizer_mean, self.normalizer_std, clip)
         with torch.no_grad():
-            return self.network(torch.from_numpy(normalized.astype(np.float32))).numpy()
+            return self.network(torch.from_numpy(normalized)).numpy()
 
 
 def describe_policy(path: str | os.PathLike[str]) -> str:

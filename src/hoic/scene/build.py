@@ -208,12 +208,18 @@ def build_scene_spec(object_name: str, config: SceneConfig | None = None) -> muj
     return _build_spec(load_object(object_name), config or SceneConfig())
 
 
-def build_scene(object_name: str, config: SceneConfig | None = None) -> Scene:
+def build_scene(
+    object_name: str, config: SceneConfig | None = None, model: mujoco.MjModel | None = None
+) -> Scene:
     """Builds and compiles the scene, with the hand in its home pose above the object.
 
     Args:
         object_name: A built-in or imported object (see `hoic assets list`).
         config: Scene configuration; defaults to `SceneConfig()`.
+        model: The compiled model of an earlier `build_scene` with the same object and config,
+            to share instead of compiling again (the new scene gets its own data; several
+            scenes stepped in one process run faster on one model, whose arrays then stay in
+            the caches). The caller vouches that it matches.
 
     Returns:
         The scene after `mj_forward`, with actuator targets equal to the home pose.
@@ -223,7 +229,8 @@ def build_scene(object_name: str, config: SceneConfig | None = None) -> Scene:
     """
     config = config or SceneConfig()
     asset = load_object(object_name)
-    model = _build_spec(asset, config).compile()
+    if model is None:
+        model = _build_spec(asset, config).compile()
     scene = Scene(model, mujoco.MjData(model), SceneIndex.from_model(model), asset, config)
     set_state(scene, home_state(scene))
     return scene

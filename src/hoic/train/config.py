@@ -70,8 +70,8 @@ class PPOConfig:
     gae_lambda: float = 0.95
     clip: float = 0.2
     log_std: float = -2.3
-    policy_hidden: tuple[int, ...] = (512, 256)
-    value_hidden: tuple[int, ...] = (512, 256)
+    policy_hidden: tuple[int, ...] = (256, 256)
+    value_hidden: tuple[int, ...] = (256, 256)
     policy_lr: float = 5e-5
     value_lr: float = 3e-4
     max_grad_norm: float = 40.0
@@ -116,14 +116,16 @@ class TrainConfig:
         seed: Seeds the networks, the envs and the exploration noise.
         checkpoint_every: Iterations between checkpoints (one is also written at exit).
         backend: Where the workers run.
-        ray_address: The Ray cluster to join (`ray.init(address=...)`); None starts a local one.
+        ray_address: The Ray cluster to join (`ray.init(address=...)`). None follows Ray's own
+            rules: ``RAY_ADDRESS``, else a cluster started on this machine with ``ray start``,
+            else a new local instance. An already initialised Ray is used as it is.
     """
 
     ppo: PPOConfig = field(default_factory=PPOConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     samples: int = 2_000_000
     workers: int = 2
-    envs_per_worker: int = 4
+    envs_per_worker: int = 8
     seed: int = 1
     checkpoint_every: int = 10
     backend: Backend = Backend.LOCAL

@@ -8,6 +8,16 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+def normalize(
+    observation: NDArray, mean: NDArray, std: NDArray, clip: float
+) -> NDArray[np.float32]:
+    """(o − μ)/σ clipped to ± clip, in float32 (the one normalisation of training and
+    inference)."""
+    out = np.asarray(observation, dtype=np.float32) - mean.astype(np.float32)
+    out *= (1.0 / std).astype(np.float32)
+    return np.clip(out, -clip, clip, out=out)
+
+
 class RunningNormalizer:
     """Running mean and variance of observations; normalises to (o − μ)/σ clipped to ± clip.
 
@@ -33,13 +43,14 @@ class RunningNormalizer:
         return np.sqrt(np.maximum(self.m2 / (self.count - 1.0), 1e-16))
 
     def update(self, batch: NDArray) -> None:
-        """Adds a batch of observations (N, size)."""
-        batch = np.asarray(batch, dtype=np.float64)
+        """Adds a batch of observations (N, size); sums are accumulated in float64."""
+        batch = np.asarray(batch)
         n = float(batch.shape[0])
         if n == 0:
             return
-        mean = batch.mean(axis=0)
-        m2 = ((batch - mean) ** 2).sum(axis=0)
+        mean = batch.mean(axis=0, dtype=np.float64)
+        deviation = batch - mean.astype(batch.dtype)
+        m2 = np.square(deviation).sum(axis=0, dtype=np.float64)
         total = self.count + n
         delta = mean - self.mean
         self.mean = self.mean + delta * (n / total)
@@ -48,8 +59,7 @@ class RunningNormalizer:
 
     def normalize(self, observation: NDArray) -> NDArray[np.float32]:
         """Returns the normalised, clipped observations (float32, same shape)."""
-        out = (observation - self.mean) / self.std
-        return np.clip(out, -self.clip, self.clip).astype(np.float32)
+        return normalize(observation, self.mean, self.std, self.clip)
 
     def state(self) -> dict[str, NDArray]:
         """Returns the arrays that define the normaliser (count as a 0-d array)."""

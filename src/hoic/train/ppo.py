@@ -66,7 +66,7 @@ def resolve_precision(precision: Precision, device: torch.device) -> torch.dtype
         return torch.bfloat16
     if device.type == "cuda":
         return torch.bfloat16
-    amx = getattr(torch._C._cpu, "_is_amx_tile_supported", lambda: False)()
+    amx = getattr(torch.cpu, "_is_amx_tile_supported", lambda: False)()
     return torch.bfloat16 if amx else torch.float32
 
 

@@ -2,8 +2,9 @@
 segments (never one message per step).
 
 An iteration's collection is a pure function of the policy weights, the normaliser, the run's
-seed and the iteration number: every iteration resets each env with a seed drawn from
-``(seed, iteration, worker)`` and draws the exploration noise from the same generator. That is
+seed and the iteration number: every iteration starts each env with a reset seeded from
+``(seed, iteration, worker)`` (later resets continue the env's own generator; seeding each one
+would cost ~0.1 ms) and draws the exploration noise from the same generator. That is
 what makes `--resume` exact without saving simulator states.
 """
 
@@ -28,6 +29,8 @@ LOGGED_INFO = (*REWARD_TERMS, *ERROR_NAMES, "residual_force", "residual_torque",
 """`info` entries whose per-step means a segment reports."""
 ENDINGS = (*TERMINATION_REASONS, "nan", "warning", "terminated", "end_of_sequence")
 """Ways an episode ends; a segment counts each (``terminated``: an env that names no reason)."""
+
+_INFO_KEYS = tuple((key, f"info/{key}") for key in LOGGED_INFO)
 
 EnvFactory = Callable[[], gym.Env]
 """Builds one env (picklable, e.g. a `functools.partial` of `HOImitationEnv`)."""
@@ -138,11 +141,12 @@ class RolloutWorker:
                 actions[t] = action
                 for k, env in enumerate(envs):
                     obs, reward, term, trunc, info = env.step(action[k])
+                    trunc = trunc and not term  # a failure is never bootstrapped
                     rewards[t, k] = float(reward)
                     lengths[k] += 1
                     returns[k] += reward
-                    for key in LOGGED_INFO:
-                        stats[f"info/{key}"] += float(info.get(key, 0.0))
+                    for key, name in _INFO_KEYS:
+                        stats[name] += info.get(key, 0.0)
                     if term or trunc:
                         terminated[t, k], truncated[t, k] = term, trunc
                         ending = info.get("termination") or "terminated"
@@ -155,7 +159,7 @@ class RolloutWorker:
                         if trunc:
                             trunc_index.append((t, k))
                             trunc_obs.append(obs)
-                        obs, _ = env.reset(seed=int(rng.integers(1 << 63)))
+                        obs, _ = env.reset()  # the env's generator, seeded below, goes on
                     current[k] = obs
         stats["steps"] = float(steps * m)
         return Segment(

@@ -9,17 +9,17 @@ import math
 import os
 import time
 from dataclasses import dataclass, replace
-from functools import partial
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 import torch
 
 from hoic.config_io import config_from_dict, config_to_dict
 from hoic.data.io import load_sequence
 from hoic.data.sequence import Sequence
-from hoic.envs import HOImitationEnv
+from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.errors import ConfigError, SequenceError
 from hoic.io_utils import write_text_atomic
 from hoic.train.checkpoint import (
@@ -50,6 +50,9 @@ PROGRESS_COLUMNS = (
     "loss/value",
     "loss/policy",
     "policy/kl",
+    "time/collect_s",
+    "time/batch_s",
+    "time/update_s",
 )
 """Columns of ``progress.csv``."""
 
@@ -159,6 +162,28 @@ def _resumed_config(run_dir: Path, object_name: str, given: TrainConfig | None) 
             "resume without --config, or start a new run"
         )
     return replace(config, samples=given.samples)
+
+
+class ImitationEnvFactory:
+    """Builds imitation envs that share one compiled scene model per process.
+
+    Args:
+        object_name: The object.
+        sequences: The kinematic references.
+        config: The env configuration.
+    """
+
+    def __init__(self, object_name: str, sequences: list[Sequence], config: EnvConfig) -> None:
+        self.object_name, self.sequences, self.config = object_name, sequences, config
+        self._model: mujoco.MjModel | None = None
+
+    def __call__(self) -> HOImitationEnv:
+        env = HOImitationEnv(self.object_name, self.sequences, self.config, model=self._model)
+        self._model = env.scene.model
+        return env
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_model": None}  # each process compiles its own
 
 
 class Trainer:
@@ -304,6 +329,7 @@ class Trainer:
         segments = pool.collect(policy_state, self.normalizer.state(), self.iteration)
         collected = time.perf_counter()
         batch, stats = self._batch(segments)
+        assembled = time.perf_counter()
         stats.update(self.update.step(batch, self.iteration))
         self.normalizer.update(self._raw_observations)
         self.average_reward = stats["reward"]
@@ -314,7 +340,8 @@ class Trainer:
         stats.update(
             {
                 "time/collect_s": collected - tic,
-                "time/update_s": done - collected,
+                "time/batch_s": assembled - collected,
+                "time/update_s": done - assembled,
                 "samples_per_s": stats["steps"] / (done - tic),
             }
         )
@@ -374,7 +401,7 @@ def train(
     run_dir = Path(run_dir)
     sequences = load_training_data(object_name, data)
     config = _resumed_config(run_dir, object_name, config) if resume else config or TrainConfig()
-    make_env = partial(HOImitationEnv, object_name, sequences, config.env)
+    make_env = ImitationEnvFactory(object_name, sequences, config.env)
     return train_env(make_env, object_name, run_dir, config, resume=resume, progress=progress)
 
 

@@ -131,6 +131,11 @@ class RayPool:
         actor = ray.remote(num_cpus=1)(RolloutWorker)
         shared = ray.put(make_env)
         self._actors = [actor.remote(shared, config, index) for index in range(config.workers)]
+        try:  # as `LocalPool`: every worker has built its envs before the first collection
+            ray.get([a.__ray_ready__.remote() for a in self._actors])
+        except ray.exceptions.RayError as error:
+            self.close()
+            raise WorkerError(f"a Ray rollout worker failed to start: {error}") from error
 
     def collect(
         self, policy_state: dict[str, NDArray], normalizer_state: dict[str, NDArray], iteration: int

@@ -1,0 +1,222 @@
+"""Tests of the PPO trainer (`hoic.train`) and of exported policies (`hoic.policy`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from hoic.config_io import config_from_dict, config_to_dict
+from hoic.data import load_sequence, save_sequence
+from hoic.data.bundled import bundled_sequences
+from hoic.errors import ConfigError, SequenceError
+from hoic.policy import Policy, describe_policy, export_policy
+from hoic.train import PPOConfig, TrainConfig
+from hoic.train.checkpoint import CheckpointError, latest_checkpoint, load_checkpoint
+from hoic.train.networks import GaussianPolicy
+from hoic.train.normalizer import RunningNormalizer
+from hoic.train.ppo import clipped_surrogate, gae
+from hoic.train.trainer import Trainer, read_config_file, train
+
+TINY = TrainConfig(
+    ppo=PPOConfig(samples_per_iteration=120, policy_hidden=(16,), value_hidden=(16,)),
+    samples=240,
+    workers=1,
+    envs_per_worker=2,
+    checkpoint_every=1,
+)
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One 2-s kinematic box clip (the bundled test input without its ground truth)."""
+    folder = tmp_path_factory.mktemp("train")
+    seq = load_sequence(bundled_sequences("box")[0]).slice_frames(0, 60)
+    save_sequence(dataclasses.replace(seq, gt={}), folder / "box_clip.npz")
+    return folder
+
+
+def test_gae_matches_a_hand_computed_example() -> None:
+    rewards = np.array([[1.0, 1.0], [2.0, 0.0], [3.0, 5.0]])
+    values = np.array([[0.5, 0.0], [1.0, 2.0], [1.5, 1.0]])
+    # env 0 fails after step 2; env 1's episode ends after step 0, the data stops after step 2
+    next_values = np.array([[1.0, 0.0], [1.5, 1.0], [0.0, 4.0]])
+    ends = np.array([[False, True], [False, False], [True, True]])
+    adv = gae(rewards, values, next_values, ends, gamma=0.9, lam=0.8)
+    a2 = 3.0 - 1.5
+    a1 = 2.0 + 0.9 * 1.5 - 1.0 + 0.72 * a2
+    a0 = 1.0 + 0.9 * 1.0 - 0.5 + 0.72 * a1
+    np.testing.assert_allclose(adv[:, 0], [a0, a1, a2])
+    b2 = 5.0 + 0.9 * 4.0 - 1.0
+    b1 = 0.0 + 0.9 * 1.0 - 2.0 + 0.72 * b2
+    np.testing.assert_allclose(adv[:, 1], [1.0 - 0.0, b1, b2])
+
+
+def test_clipped_surrogate_matches_a_hand_computed_batch() -> None:
+    log_prob = torch.tensor([0.1, 0.5, -0.5, 0.0])
+    old = torch.zeros(4)
+    advantages = torch.tensor([2.0, 1.0, -1.0, 3.0])
+    loss = clipped_surrogate(log_prob, old, advantages, clip=0.2)
+    # min(ρA, clip(ρ)A): 1.1052·2, clipped 1.2·1, clipped 0.8·(−1), 1·3
+    expected = -(math.exp(0.1) * 2.0 + 1.2 - 0.8 + 3.0)
+    assert float(loss) == pytest.approx(expected, rel=1e-6)
+
+
+def test_gaussian_log_prob_is_the_normal_density() -> None:
+    policy = GaussianPolicy(3, 2, (4,), log_std=-1.0)
+    mean, action = torch.tensor([[0.2, -0.1]]), torch.tensor([[0.0, 0.3]])
+    expected = torch.distributions.Normal(mean, math.exp(-1.0)).log_prob(action).sum(-1)
+    torch.testing.assert_close(policy.log_prob(mean, action), expected)
+
+
+def test_normalizer_merges_batches_exactly() -> None:
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(3.0, 2.0, (50, 4)), rng.normal(-1.0, 0.5, (70, 4))
+    norm = RunningNormalizer(4, clip=100.0)
+    norm.update(a)
+    norm.update(b)
+    both = np.concatenate([a, b])
+    np.testing.assert_allclose(norm.mean, both.mean(0))
+    np.testing.assert_allclose(norm.std, both.std(0, ddof=1))
+    clipped = RunningNormalizer(4, clip=1.0)
+    clipped.load_state(norm.state())
+    assert np.abs(clipped.normalize(both)).max() == pytest.approx(1.0)
+
+
+def test_config_files_round_trip_and_refuse_unknown_keys(tmp_path: Path) -> None:
+    assert config_from_dict(TrainConfig, json.loads(json.dumps(config_to_dict(TINY)))) == TINY
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"ppo": {"epochs": 3}, "samples": 10}))
+    assert read_config_file(path).ppo.epochs == 3
+    path.write_text(json.dumps({"ppo": {"epohcs": 3}}))
+    with pytest.raises(ConfigError, match=r"ppo\.epohcs"):
+        read_config_file(path)
+
+
+def _final_policy(run: Path) -> dict[str, torch.Tensor]:
+    tensors, _, _ = load_checkpoint(latest_checkpoint(run))
+    return {k: v for k, v in tensors.items() if not k.startswith("torch_rng")}
+
+
+def test_resume_continues_bit_for_bit(
+    data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    straight = train("box", data_dir, tmp_path / "a", TINY, progress=False)
+    assert (straight.iterations, straight.samples) == (2, 240)
+    first = train(
+        "box", data_dir, tmp_path / "b", dataclasses.replace(TINY, samples=120), progress=False
+    )
+    assert first.iterations == 1
+    resumed = train(
+        "box",
+        data_dir,
+        tmp_path / "b",
+        dataclasses.replace(TINY, samples=240),
+        resume=True,
+        progress=False,
+    )
+    assert resumed.iterations == 2
+    a, b = _final_policy(tmp_path / "a"), _final_policy(tmp_path / "b")
+    assert a.keys() == b.keys()
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+    rows = (tmp_path / "b" / "progress.csv").read_text().splitlines()
+    assert len(rows) == 3  # header and one row per iteration, none twice
+    reference = (tmp_path / "a" / "progress.csv").read_text().splitlines()
+    assert [r.split(",")[4] for r in rows] == [r.split(",")[4] for r in reference]  # rewards
+    # A changed setting other than `samples` is refused on resume.
+    with pytest.raises(ConfigError, match="differs"):
+        train(
+            "box",
+            data_dir,
+            tmp_path / "b",
+            dataclasses.replace(TINY, seed=5),
+            resume=True,
+            progress=False,
+        )
+
+
+def test_ctrl_c_writes_a_checkpoint_at_exit(
+    data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    original = Trainer.run_iteration
+
+    def interrupt_second(self: Trainer, pool: object) -> dict:
+        if self.iteration == 1:
+            raise KeyboardInterrupt
+        return original(self, pool)
+
+    monkeypatch.setattr(Trainer, "run_iteration", interrupt_second)
+    config = dataclasses.replace(TINY, checkpoint_every=100)
+    result = train("box", data_dir, tmp_path / "run", config, progress=False)
+    assert result.interrupted and result.iterations == 1
+    assert latest_checkpoint(tmp_path / "run").name == "iter_000001"
+
+
+def test_exported_policy_acts_like_the_trained_one(
+    data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    config = dataclasses.replace(TINY, samples=120)
+    train("box", data_dir, tmp_path / "run", config, progress=False)
+    tensors_path, json_path = export_policy(tmp_path / "run", tmp_path / "policy")
+    assert tensors_path.read_bytes()[:8] != b"\x80\x04\x95"  # safetensors, not a pickle
+    policy = Policy.load(json_path)
+    assert policy.object_name == "box" and "box" in describe_policy(json_path)
+    tensors, _, _ = load_checkpoint(latest_checkpoint(tmp_path / "run"))
+    network = GaussianPolicy(617, 32, (16,), -2.3)
+    network.load_state_dict({k[7:]: v for k, v in tensors.items() if k.startswith("policy.")})
+    normalizer = RunningNormalizer(617)
+    normalizer.load_state(
+        {k[11:]: v.numpy() for k, v in tensors.items() if k.startswith("normalizer.")}
+    )
+    assert normalizer.count == 120
+    obs = np.random.default_rng(0).normal(0.0, 1.0, (7, 617))
+    with torch.no_grad():
+        expected = network(torch.from_numpy(normalizer.normalize(obs))).numpy()
+    np.testing.assert_array_equal(policy.act(obs), expected)
+
+
+def test_bad_input_fails_before_any_work(data_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(SequenceError, match="does not exist"):
+        train("box", tmp_path / "missing", out, TINY)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SequenceError, match=r"no \.npz"):
+        train("box", tmp_path / "empty", out, TINY)
+    with pytest.raises(SequenceError, match="object"):
+        train("bottle", data_dir, out, TINY)
+    with_gt = tmp_path / "gt"
+    with_gt.mkdir()
+    save_sequence(
+        load_sequence(bundled_sequences("box")[0]).slice_frames(0, 30), with_gt / "box.npz"
+    )
+    with pytest.raises(SequenceError, match="ground truth"):
+        train("box", with_gt, out, TINY)
+    with pytest.raises(CheckpointError, match="no hoic run"):
+        train("box", data_dir, out, TINY, resume=True)
+    assert not out.exists()  # nothing half-written
+
+
+def test_corrupted_or_foreign_checkpoints_are_refused(
+    data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    run = tmp_path / "run"
+    train("box", data_dir, run, dataclasses.replace(TINY, samples=120), progress=False)
+    folder = latest_checkpoint(run)
+    (folder / "tensors.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(CheckpointError, match="corrupted"):
+        train("box", data_dir, run, resume=True, progress=False)
+    (folder / "state.json").write_text(json.dumps({"format": "something/else"}))
+    with pytest.raises(CheckpointError, match="not a hoic training checkpoint"):
+        load_checkpoint(folder)
+    with pytest.raises(ConfigError, match="already holds a run"):
+        train("box", data_dir, run, TINY, progress=False)
