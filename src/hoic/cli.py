@@ -148,8 +148,11 @@ def _train(args: argparse.Namespace) -> None:
             config = replace(config, workers=args.workers)
         if args.backend:
             config = replace(config, backend=Backend(args.backend), ray_address=args.address)
-    print(f"run folder: {args.out} (TensorBoard: tensorboard --logdir {args.out / 'tensorboard'})")
-    result = train(args.object, args.data, args.out, config, resume=args.resume)
+
+    def announce(run: Path) -> None:
+        print(f"run folder: {run}; progress.csv and TensorBoard logs: tensorboard --logdir {run}")
+
+    result = train(args.object, args.data, args.out, config, resume=args.resume, on_start=announce)
     state = "interrupted" if result.interrupted else "done"
     print(
         f"{state}: {result.iterations} iterations, {result.samples:,} samples; "

@@ -8,6 +8,7 @@ import logging
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -202,13 +203,12 @@ class Trainer:
     ) -> None:
         self.object_name, self.config, self.run_dir = name, config, run_dir
         torch.manual_seed(config.seed)
-        obs_size = observations
         ppo = config.ppo
         self.device = torch.device("cpu")
-        self.policy = GaussianPolicy(obs_size, actions, ppo.policy_hidden, ppo.log_std)
-        self.value = ValueFunction(obs_size, ppo.value_hidden)
+        self.policy = GaussianPolicy(observations, actions, ppo.policy_hidden, ppo.log_std)
+        self.value = ValueFunction(observations, ppo.value_hidden)
         self.update = PPOUpdate(self.policy, self.value, ppo, self.device)
-        self.normalizer = RunningNormalizer(obs_size, ppo.observation_clip)
+        self.normalizer = RunningNormalizer(observations, ppo.observation_clip)
         self.iteration = 0
         self.samples = 0
         self.wall = 0.0
@@ -272,8 +272,9 @@ class Trainer:
 
     # ---------------------------------------------------------------- one iteration
 
-    def _batch(self, segments: list[Segment]) -> tuple[Batch, dict[str, float]]:
-        """Turns the workers' segments into the update's batch (GAE on the learner)."""
+    def _batch(self, segments: list[Segment]) -> tuple[Batch, dict[str, float], np.ndarray]:
+        """Turns the workers' segments into the update's batch (GAE on the learner); returns
+        it, the collection's statistics and the raw observations (N, O)."""
         cfg = self.config.ppo
         obs = np.concatenate([s.observations for s in segments], axis=1)  # (T, E, O)
         steps, envs = obs.shape[:2]
@@ -319,8 +320,7 @@ class Trainer:
         stats = _merge_stats(segments)
         stats["reward"] = float(raw_rewards.mean())
         stats["value/mean"] = float(values.mean())
-        self._raw_observations = obs.reshape(steps * envs, -1)
-        return batch, stats
+        return batch, stats, obs.reshape(steps * envs, -1)
 
     def run_iteration(self, pool: WorkerPool) -> dict[str, float]:
         """Collects one batch and updates on it; returns the iteration's statistics."""
@@ -328,10 +328,10 @@ class Trainer:
         policy_state = {k: v.numpy() for k, v in self.policy.state_dict().items()}
         segments = pool.collect(policy_state, self.normalizer.state(), self.iteration)
         collected = time.perf_counter()
-        batch, stats = self._batch(segments)
+        batch, stats, raw_observations = self._batch(segments)
         assembled = time.perf_counter()
         stats.update(self.update.step(batch, self.iteration))
-        self.normalizer.update(self._raw_observations)
+        self.normalizer.update(raw_observations)
         self.average_reward = stats["reward"]
         self.iteration += 1
         self.samples += int(stats["steps"])
@@ -377,6 +377,7 @@ def train(
     *,
     resume: bool = False,
     progress: bool = True,
+    on_start: Callable[[Path], None] | None = None,
 ) -> TrainResult:
     """Trains a policy for one object on the kinematic sequences of a folder.
 
@@ -392,6 +393,7 @@ def train(
             its own (a given config may change only `samples`).
         resume: Continue the run in `run_dir` from its latest checkpoint.
         progress: Show a progress bar.
+        on_start: Called with the run folder once every input is checked, before training.
 
     Raises:
         SequenceError: Bad training data.
@@ -402,7 +404,9 @@ def train(
     sequences = load_training_data(object_name, data)
     config = _resumed_config(run_dir, object_name, config) if resume else config or TrainConfig()
     make_env = ImitationEnvFactory(object_name, sequences, config.env)
-    return train_env(make_env, object_name, run_dir, config, resume=resume, progress=progress)
+    return train_env(
+        make_env, object_name, run_dir, config, resume=resume, progress=progress, on_start=on_start
+    )
 
 
 def train_env(
@@ -413,6 +417,7 @@ def train_env(
     *,
     resume: bool = False,
     progress: bool = True,
+    on_start: Callable[[Path], None] | None = None,
 ) -> TrainResult:
     """Trains on any Gymnasium env with Box spaces (`train` does it for the imitation env).
 
@@ -423,6 +428,7 @@ def train_env(
         config: The configuration (of the run to resume, when `resume`).
         resume: Continue from the run's latest checkpoint.
         progress: Show a progress bar.
+        on_start: Called with the run folder once it is ready, before training.
     """
     run_dir = Path(run_dir)
     probe = make_env()  # refuses a bad env configuration before any work starts
@@ -438,6 +444,8 @@ def train_env(
     else:
         _start_run(run_dir, config, name)
         trainer.save()  # iteration 0: a run folder always holds a checkpoint to resume
+    if on_start is not None:
+        on_start(run_dir)
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
