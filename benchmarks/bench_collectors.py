@@ -10,7 +10,7 @@ a fixed std), the policy inside the collecting processes:
 
 Reported: samples/s after a warm-up batch, and the ratio to hoic's.
 
-    python benchmarks/bench_collectors.py [--samples 8000] [--json OUT]
+    python benchmarks/bench_collectors.py [--samples 24000] [--json OUT]
 """
 
 from __future__ import annotations
@@ -112,7 +112,7 @@ def hoic_rate(samples: int, workers: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=8000, help="samples per measurement")
+    parser.add_argument("--samples", type=int, default=24000, help="samples per measurement")
     parser.add_argument("--json", default=None, help="write the results to this file")
     args = parser.parse_args()
     rows = []
