@@ -18,6 +18,7 @@ from hoic.errors import ConfigError, SequenceError
 from hoic.policy import Policy, describe_policy, export_policy
 from hoic.train import PPOConfig, TrainConfig
 from hoic.train.checkpoint import CheckpointError, latest_checkpoint, load_checkpoint
+from hoic.train.inference import CompiledMLP
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 from hoic.train.ppo import clipped_surrogate, gae
@@ -220,3 +221,22 @@ def test_corrupted_or_foreign_checkpoints_are_refused(
         load_checkpoint(folder)
     with pytest.raises(ConfigError, match="already holds a run"):
         train("box", data_dir, run, TINY, progress=False)
+
+
+def test_compiled_policy_forward_matches_pytorch() -> None:
+    torch.manual_seed(0)
+    policy = GaussianPolicy(617, 32, (64, 48), -2.3)
+    with torch.no_grad():
+        for p in policy.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    compiled = CompiledMLP(policy.mean)
+    x = np.random.default_rng(1).normal(0.0, 1.0, (5, 617)).astype(np.float32)
+    with torch.no_grad():
+        expected = policy(torch.from_numpy(x)).numpy()
+        np.testing.assert_allclose(compiled(x), expected, rtol=1e-5, atol=1e-5)
+        for p in policy.parameters():
+            p.mul_(0.5)
+        compiled.load(policy.mean)
+        np.testing.assert_allclose(
+            compiled(x), policy(torch.from_numpy(x)).numpy(), rtol=1e-5, atol=1e-5
+        )

@@ -22,6 +22,7 @@ from hoic.envs.kernels import ERROR_NAMES
 from hoic.envs.reward import REWARD_TERMS
 from hoic.envs.termination import TERMINATION_REASONS
 from hoic.train.config import TrainConfig
+from hoic.train.inference import CompiledMLP
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 
@@ -92,6 +93,7 @@ class RolloutWorker:
             obs_size, self.num_actions, config.ppo.policy_hidden, config.ppo.log_std
         )
         self.policy.eval()
+        self.mean = CompiledMLP(self.policy.mean)
         self.normalizer = RunningNormalizer(obs_size, config.ppo.observation_clip)
 
     def collect(
@@ -108,6 +110,7 @@ class RolloutWorker:
             iteration: The iteration number (seeds, curriculum).
         """
         self.policy.load_state_dict({k: torch.from_numpy(v) for k, v in policy_state.items()})
+        self.mean.load(self.policy.mean)
         self.normalizer.load_state(normalizer_state)
         steps, envs = self.config.steps_per_env, self.envs
         m = len(envs)
@@ -133,34 +136,33 @@ class RolloutWorker:
             if curriculum is not None:
                 curriculum(iteration)
             current[k], _ = env.reset(seed=int(rng.integers(1 << 63)))
-        with torch.no_grad():
-            for t in range(steps):
-                observations[t] = current
-                mean = self.policy(torch.from_numpy(self.normalizer.normalize(current))).numpy()
-                action = mean + std * rng.standard_normal(mean.shape).astype(np.float32)
-                actions[t] = action
-                for k, env in enumerate(envs):
-                    obs, reward, term, trunc, info = env.step(action[k])
-                    trunc = trunc and not term  # a failure is never bootstrapped
-                    rewards[t, k] = float(reward)
-                    lengths[k] += 1
-                    returns[k] += reward
-                    for key, name in _INFO_KEYS:
-                        stats[name] += info.get(key, 0.0)
-                    if term or trunc:
-                        terminated[t, k], truncated[t, k] = term, trunc
-                        ending = info.get("termination") or "terminated"
-                        ending = ending if term else "end_of_sequence"
-                        stats[f"end/{ending}"] += 1.0
-                        stats["episodes"] += 1.0
-                        stats["episode_length"] += lengths[k]
-                        stats["episode_return"] += returns[k]
-                        lengths[k] = returns[k] = 0.0
-                        if trunc:
-                            trunc_index.append((t, k))
-                            trunc_obs.append(obs)
-                        obs, _ = env.reset()  # the env's generator, seeded below, goes on
-                    current[k] = obs
+        for t in range(steps):
+            observations[t] = current
+            mean = self.mean(self.normalizer.normalize(current))
+            action = mean + std * rng.standard_normal(mean.shape).astype(np.float32)
+            actions[t] = action
+            for k, env in enumerate(envs):
+                obs, reward, term, trunc, info = env.step(action[k])
+                trunc = trunc and not term  # a failure is never bootstrapped
+                rewards[t, k] = float(reward)
+                lengths[k] += 1
+                returns[k] += reward
+                for key, name in _INFO_KEYS:
+                    stats[name] += info.get(key, 0.0)
+                if term or trunc:
+                    terminated[t, k], truncated[t, k] = term, trunc
+                    ending = info.get("termination") or "terminated"
+                    ending = ending if term else "end_of_sequence"
+                    stats[f"end/{ending}"] += 1.0
+                    stats["episodes"] += 1.0
+                    stats["episode_length"] += lengths[k]
+                    stats["episode_return"] += returns[k]
+                    lengths[k] = returns[k] = 0.0
+                    if trunc:
+                        trunc_index.append((t, k))
+                        trunc_obs.append(obs)
+                    obs, _ = env.reset()  # the env's generator, seeded above, goes on
+                current[k] = obs
         stats["steps"] = float(steps * m)
         return Segment(
             observations=observations,
