@@ -1,27 +1,29 @@
 """Throughput of the whole training loop against the simulator's limit, in one run.
 
-The training side runs `hoic.train.train` on the box (the first bundled test sequence's tracker
-input, ground truth stripped) with the default config for `--iterations` iterations and reports
-transitions per second of the loop itself (collection by the workers, batch assembly, GAE and
-the PPO update; the workers' start-up before the first iteration is excluded and printed apart).
+The training side runs `--iterations` iterations of the default config on the box (the first
+bundled test sequence's tracker input, ground truth stripped) through the trainer's own
+`run_iteration` and reports transitions per second of the loop (collection by the workers,
+batch assembly with GAE, the PPO update; the workers' start-up is excluded and printed apart).
 
-The limit: `workers` processes at once, each stepping the same scene 15 substeps per sample
-from states recorded along a random-policy rollout of the same env (`mj_setState`, then
-`mj_step(nstep=15)`), summed over the processes. It is measured before and after training and
-averaged.
+The limit: `workers` persistent processes stepping, all at once, the same scene 15 substeps per
+sample from states recorded along a random-policy rollout of the same env (`mj_setState`, then
+`mj_step(nstep=15)`), summed over the processes. It is measured before the first iteration,
+between iterations and after the last, and each iteration is compared with the mean of the
+limits right before and after it (this machine's speed drifts by ±15 % within minutes); the
+reported ratio is the median over iterations.
 
-    python benchmarks/bench_train.py [--iterations 3] [--json OUT] [--hidden 512 256]
+    python benchmarks/bench_train.py [--iterations 5] [--json OUT] [--hidden 512 256]
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import json
 import multiprocessing as mp
 import tempfile
 import time
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 import mujoco
@@ -32,7 +34,8 @@ from hoic.data.bundled import bundled_sequences
 from hoic.envs import HOImitationEnv
 from hoic.io_utils import write_text_atomic
 from hoic.train import TrainConfig
-from hoic.train.trainer import train
+from hoic.train.trainer import ImitationEnvFactory, Trainer, load_training_data
+from hoic.train.workers import start_pool
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
@@ -53,42 +56,51 @@ def _record_states(object_name: str, steps: int) -> np.ndarray:
     return states
 
 
-def _step_states(object_name: str, states: np.ndarray, queue: mp.Queue) -> None:
+def _limit_process(object_name: str, states: np.ndarray, connection: Connection) -> None:
+    """Steps the recorded states on every request and answers with its samples/s."""
     seq = dataclasses.replace(load_sequence(bundled_sequences(object_name)[0]), gt={})
-    env = HOImitationEnv(object_name, [seq])
-    model = env.scene.model
+    model = HOImitationEnv(object_name, [seq]).scene.model
     data = mujoco.MjData(model)
-    for state in states[:50]:  # warm-up
-        mujoco.mj_setState(model, data, state, _STATE)
-        mujoco.mj_step(model, data, nstep=15)
-    seconds = 0.0
-    for state in states:
-        mujoco.mj_setState(model, data, state, _STATE)
-        tic = time.perf_counter()
-        mujoco.mj_step(model, data, nstep=15)
-        seconds += time.perf_counter() - tic
-    queue.put(len(states) / seconds)
+    while connection.recv():
+        seconds = 0.0
+        for state in states:
+            mujoco.mj_setState(model, data, state, _STATE)
+            tic = time.perf_counter()
+            mujoco.mj_step(model, data, nstep=15)
+            seconds += time.perf_counter() - tic
+        connection.send(len(states) / seconds)
 
 
-def simulator_limit(object_name: str, states: np.ndarray, processes: int) -> float:
-    """Samples/s of `processes` concurrent processes doing nothing but the simulation."""
-    context = mp.get_context("spawn")
-    queue = context.Queue()
-    workers = [
-        context.Process(target=_step_states, args=(object_name, states, queue))
-        for _ in range(processes)
-    ]
-    for w in workers:
-        w.start()
-    rates = [queue.get() for _ in workers]
-    for w in workers:
-        w.join()
-    return float(sum(rates))
+class SimulatorLimit:
+    """`processes` persistent processes that, on each call, step the recorded states at once;
+    the call returns their summed samples/s."""
+
+    def __init__(self, object_name: str, states: np.ndarray, processes: int) -> None:
+        context = mp.get_context("spawn")
+        self._connections, self._processes = [], []
+        for _ in range(processes):
+            parent, child = context.Pipe()
+            process = context.Process(target=_limit_process, args=(object_name, states, child))
+            process.start()
+            self._connections.append(parent)
+            self._processes.append(process)
+        self()  # warm-up
+
+    def __call__(self) -> float:
+        for c in self._connections:
+            c.send(True)
+        return float(sum(c.recv() for c in self._connections))
+
+    def close(self) -> None:
+        for c in self._connections:
+            c.send(False)
+        for p in self._processes:
+            p.join()
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--iterations", type=int, default=3, help="training iterations")
+    parser.add_argument("--iterations", type=int, default=5, help="training iterations")
     parser.add_argument("--hidden", type=int, nargs="*", help="policy and value widths")
     parser.add_argument("--json", default=None, help="write the results to this file")
     args = parser.parse_args()
@@ -98,53 +110,67 @@ def main() -> None:
         hidden = tuple(args.hidden)
         ppo = dataclasses.replace(config.ppo, policy_hidden=hidden, value_hidden=hidden)
         config = dataclasses.replace(config, ppo=ppo)
-    config = dataclasses.replace(config, samples=args.iterations * config.batch_size)
-    states = _record_states(object_name, 3000)
-    before = simulator_limit(object_name, states, config.workers)
+    states = _record_states(object_name, 2000)
+    limit = SimulatorLimit(object_name, states, config.workers)
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "data"
         seq = dataclasses.replace(load_sequence(bundled_sequences(object_name)[0]), gt={})
         save_sequence(seq, data / "box_input.npz")
+        sequences = load_training_data(object_name, data)
+        factory = ImitationEnvFactory(object_name, sequences, config.env)
+        trainer = Trainer(object_name, config, Path(tmp) / "run", 617, 32)
         tic = time.perf_counter()
-        result = train(object_name, data, Path(tmp) / "run", config, progress=False)
-        total = time.perf_counter() - tic
-        with open(Path(tmp) / "run" / "progress.csv", newline="") as f:
-            rows = list(csv.DictReader(f))
-    after = simulator_limit(object_name, states, config.workers)
-    loop_s = float(rows[-1]["wall_s"])
-    samples_per_s = result.samples / loop_s
-    limit = 0.5 * (before + after)
+        pool = start_pool(factory, config)
+        startup = time.perf_counter() - tic
+        limits, rows = [], []
+        try:
+            for _ in range(args.iterations):
+                limits.append(limit())
+                rows.append(trainer.run_iteration(pool))
+            limits.append(limit())
+        finally:
+            pool.close()
+            limit.close()
+    loop_s = sum(r["time/collect_s"] + r["time/batch_s"] + r["time/update_s"] for r in rows)
+    samples = int(sum(r["steps"] for r in rows))
+    samples_per_s = samples / loop_s
+    # each iteration against the mean of the limits measured right before and after it
+    around = [0.5 * (limits[i] + limits[i + 1]) for i in range(len(rows))]
+    ratios = [r["samples_per_s"] / a for r, a in zip(rows, around, strict=True)]
+    mean_limit = float(np.mean(limits))
     out = {
         "object": object_name,
         "samples_per_s": samples_per_s,
-        "sim_limit_per_s": limit,
-        "ratio": samples_per_s / limit,
+        "sim_limit_per_s": mean_limit,
+        "ratio": float(np.median(ratios)),
         "workers": config.workers,
         "envs_per_worker": config.envs_per_worker,
         "hidden": list(config.ppo.policy_hidden),
-        "samples": result.samples,
-        "iterations": result.iterations,
+        "samples": samples,
+        "iterations": len(rows),
         "loop_s": loop_s,
-        "startup_s": total - loop_s,
-        "sim_limit_before": before,
-        "sim_limit_after": after,
-        "iteration_samples_per_s": [float(r["samples_per_s"]) for r in rows],
+        "startup_s": startup,
+        "sim_limits": limits,
+        "iteration_samples_per_s": [r["samples_per_s"] for r in rows],
+        "iteration_ratios": ratios,
         "seconds_per_iteration": {
-            phase: float(np.mean([float(r[f"time/{phase}_s"]) for r in rows]))
+            phase: float(np.mean([r[f"time/{phase}_s"] for r in rows]))
             for phase in ("collect", "batch", "update")
         },
     }
     print(
         f"box, {config.workers} workers × {config.envs_per_worker} envs, hidden "
         f"{config.ppo.policy_hidden}: training loop {samples_per_s:,.0f} samples/s "
-        f"({result.samples:,} samples in {loop_s:.1f} s; start-up {total - loop_s:.1f} s)"
+        f"({samples:,} samples in {loop_s:.1f} s; worker start-up {startup:.1f} s)"
     )
     phases = ", ".join(f"{k} {v:.2f} s" for k, v in out["seconds_per_iteration"].items())
     print(f"per iteration: {phases}")
     print(
-        f"simulator limit ({config.workers} processes): {limit:,.0f} samples/s "
-        f"(before {before:,.0f}, after {after:,.0f}); ratio {samples_per_s / limit:.3f}"
+        "simulator limit between iterations: "
+        + ", ".join(f"{x:,.0f}" for x in limits)
+        + f" samples/s; ratio per iteration: {', '.join(f'{r:.3f}' for r in ratios)}"
     )
+    print(f"ratio (median over iterations): {out['ratio']:.3f}")
     if args.json:
         write_text_atomic(args.json, json.dumps(out, indent=2))
 

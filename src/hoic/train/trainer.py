@@ -460,8 +460,9 @@ def train_env(
     )
     checkpoint: Path | None = latest_checkpoint(run_dir)
     interrupted = False
-    pool = start_pool(make_env, config)
+    pool: WorkerPool | None = None
     try:
+        pool = start_pool(make_env, config)
         while trainer.samples < config.samples:
             stats = trainer.run_iteration(pool)
             _log(writer, run_dir, trainer, stats)
@@ -475,7 +476,8 @@ def train_env(
         interrupted = True
         logger.warning("interrupted: saving a checkpoint of iteration %d", trainer.iteration)
     finally:
-        pool.close()
+        if pool is not None:
+            pool.close()
         bar.close()
         writer.close()
     if checkpoint is None or checkpoint.name != f"iter_{trainer.iteration:06d}":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
+import signal
 import traceback
 from multiprocessing.connection import Connection
 from typing import Any, Protocol
@@ -36,6 +37,7 @@ class WorkerPool(Protocol):
 
 def _serve(connection: Connection, args: tuple[Any, ...]) -> None:
     """A local worker process: builds its `RolloutWorker` and answers collect requests."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the learner's to handle
     try:
         worker = RolloutWorker(*args)
         connection.send(("ready", None))
@@ -105,7 +107,9 @@ class LocalPool:
             with contextlib.suppress(BrokenPipeError, OSError):
                 connection.send(None)
         for process in self._processes:
-            process.join(timeout=10)
+            # An idle worker exits at once; one stopped mid-collection (Ctrl-C) is blocked
+            # sending a segment nobody reads any more.
+            process.join(timeout=2)
             if process.is_alive():
                 process.kill()
         self._connections, self._processes = [], []
