@@ -13,6 +13,7 @@ limits right before and after it (this machine's speed drifts by ±15 % within m
 reported ratio is the median over iterations.
 
     python benchmarks/bench_train.py [--iterations 5] [--json OUT] [--hidden 512 256]
+        [--envs-per-worker 8]
 """
 
 from __future__ import annotations
@@ -102,6 +103,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=5, help="training iterations")
     parser.add_argument("--hidden", type=int, nargs="*", help="policy and value widths")
+    parser.add_argument("--envs-per-worker", type=int, help="envs each worker steps")
     parser.add_argument("--json", default=None, help="write the results to this file")
     args = parser.parse_args()
     object_name = "box"
@@ -110,6 +112,8 @@ def main() -> None:
         hidden = tuple(args.hidden)
         ppo = dataclasses.replace(config.ppo, policy_hidden=hidden, value_hidden=hidden)
         config = dataclasses.replace(config, ppo=ppo)
+    if args.envs_per_worker:
+        config = dataclasses.replace(config, envs_per_worker=args.envs_per_worker)
     states = _record_states(object_name, 2000)
     limit = SimulatorLimit(object_name, states, config.workers)
     with tempfile.TemporaryDirectory() as tmp:
