@@ -76,10 +76,8 @@ import torch
 from gymnasium.wrappers import ClipAction
 from numpy.typing import NDArray
 
+from hoic.policy import Policy, export_policy
 from hoic.train import PPOConfig, Precision, TrainConfig
-from hoic.train.checkpoint import latest_checkpoint, load_checkpoint
-from hoic.train.networks import GaussianPolicy
-from hoic.train.normalizer import RunningNormalizer
 
 ENV_ID = "Hopper-v5"
 EVAL_SEED = 10_000
@@ -163,32 +161,14 @@ def hoic_config(samples: int, seed: int, log_std: float) -> TrainConfig:
     )
 
 
-def _prefixed(tensors: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:
-    """The tensors whose names start with `prefix`, without it."""
-    return {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
-
-
 def hoic_policy(run_dir: Path) -> Action:
-    """The deterministic policy of a hoic run's latest checkpoint, with its normaliser."""
-    folder = latest_checkpoint(run_dir)
-    if folder is None:
-        raise SystemExit(f"{run_dir} holds no checkpoint")
-    tensors, _, state = load_checkpoint(folder)
-    ppo = state["config"]["ppo"]
-    weights = _prefixed(tensors, "policy.")
-    stats = {k: v.numpy() for k, v in _prefixed(tensors, "normalizer.").items()}
-    probe = make_training_env()
-    observations, actions = probe.observation_space.shape[0], probe.action_space.shape[0]
-    probe.close()
-    policy = GaussianPolicy(observations, actions, ppo["policy_hidden"], ppo["log_std"])
-    policy.load_state_dict(weights)
-    policy.eval()
-    normalizer = RunningNormalizer(observations, ppo["observation_clip"])
-    normalizer.load_state(stats)
+    """The deterministic policy of a hoic run's latest checkpoint, exported as a user would
+    (`hoic.policy.export_policy`), with its normaliser."""
+    _, meta = export_policy(run_dir, run_dir / "policy")
+    policy = Policy.load(meta)
 
     def act(obs: NDArray[np.float64]) -> NDArray[np.float32]:
-        with torch.no_grad():
-            return policy(torch.from_numpy(normalizer.normalize(obs[None])))[0].numpy()
+        return policy.act(obs[None])[0]
 
     return act
 

@@ -15,11 +15,10 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from hoic.config_io import config_from_dict, config_to_dict
-from hoic.envs import EnvConfig, observation_size
-from hoic.envs.action import action_size
+from hoic.envs import EnvConfig
 from hoic.errors import HoicError
 from hoic.io_utils import atomic_path, write_text_atomic
-from hoic.train.checkpoint import latest_checkpoint, load_checkpoint
+from hoic.train.checkpoint import latest_checkpoint, load_checkpoint, prefixed
 from hoic.train.config import TrainConfig
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer, normalize
@@ -55,22 +54,20 @@ def export_policy(
         raise PolicyError(f"{run_dir} holds no training checkpoint; pass a hoic train run folder")
     tensors, _, state = load_checkpoint(folder)
     config = config_from_dict(TrainConfig, state["config"])
-    weights = {k[len("policy.") :]: v for k, v in tensors.items() if k.startswith("policy.")}
-    normalizer = RunningNormalizer(observation_size(config.env.future_frames))
-    normalizer.load_state(
-        {
-            k[len("normalizer.") :]: v.numpy()
-            for k, v in tensors.items()
-            if k.startswith("normalizer.")
-        }
-    )
+    weights = prefixed(tensors, "policy.")
+    normalizer = RunningNormalizer(0)
+    normalizer.load_state({k: v.numpy() for k, v in prefixed(tensors, "normalizer.").items()})
     weights["normalizer.mean"] = torch.from_numpy(normalizer.mean)
     weights["normalizer.std"] = torch.from_numpy(normalizer.std)
+    layers = sorted(
+        (k for k in weights if k.startswith("mean.") and k.endswith(".weight")),
+        key=lambda k: int(k.split(".")[1]),
+    )  # the sizes come from the weights, so runs of `train_env` on any env export too
     meta = {
         "format": FORMAT,
         "object": state["object"],
-        "observation_size": observation_size(config.env.future_frames),
-        "action_size": action_size(config.env.action),
+        "observation_size": int(weights[layers[0]].shape[1]),
+        "action_size": int(weights[layers[-1]].shape[0]),
         "hidden": list(config.ppo.policy_hidden),
         "log_std": config.ppo.log_std,
         "observation_clip": config.ppo.observation_clip,

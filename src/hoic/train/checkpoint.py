@@ -163,3 +163,8 @@ def numpy_tensors(prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, torch
         f"{prefix}.{k}": torch.from_numpy(np.asarray(v, dtype=np.float64))
         for k, v in arrays.items()
     }
+
+
+def prefixed(tensors: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:
+    """The tensors whose names start with `prefix`, without it (e.g. ``"policy."``)."""
+    return {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}

@@ -29,6 +29,7 @@ from hoic.train.checkpoint import (
     latest_checkpoint,
     load_checkpoint,
     numpy_tensors,
+    prefixed,
     save_checkpoint,
 )
 from hoic.train.config import TrainConfig
@@ -252,8 +253,8 @@ class Trainer:
                 f"{folder} trains {state.get('object')!r}, not {self.object_name!r}"
             )
         try:
-            self.policy.load_state_dict(_prefixed(tensors, "policy."))
-            self.value.load_state_dict(_prefixed(tensors, "value."))
+            self.policy.load_state_dict(prefixed(tensors, "policy."))
+            self.value.load_state_dict(prefixed(tensors, "value."))
             self.update.policy_optimizer.load_state_dict(optimizers["policy_optimizer"])
             self.update.value_optimizer.load_state_dict(optimizers["value_optimizer"])
         except (RuntimeError, KeyError, ValueError) as error:
@@ -262,7 +263,7 @@ class Trainer:
                 "own config.json"
             ) from None
         self.normalizer.load_state(
-            {k: v.numpy() for k, v in _prefixed(tensors, "normalizer.").items()}
+            {k: v.numpy() for k, v in prefixed(tensors, "normalizer.").items()}
         )
         torch.set_rng_state(tensors["torch_rng"])
         self.iteration = int(state["iteration"])
@@ -346,10 +347,6 @@ class Trainer:
             }
         )
         return stats
-
-
-def _prefixed(tensors: dict[str, torch.Tensor], prefix: str) -> dict[str, torch.Tensor]:
-    return {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
 
 
 def _merge_stats(segments: list[Segment]) -> dict[str, float]:
