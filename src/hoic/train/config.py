@@ -77,7 +77,7 @@ class PPOConfig:
     max_grad_norm: float = 40.0
     end_bonus: bool = True
     observation_clip: float = 5.0
-    chunk_size: int = 4096
+    chunk_size: int = 8192
     precision: Precision = Precision.AUTO
 
     def __post_init__(self) -> None:

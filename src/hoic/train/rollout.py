@@ -23,6 +23,7 @@ from hoic.envs.reward import REWARD_TERMS
 from hoic.envs.termination import TERMINATION_REASONS
 from hoic.train.config import TrainConfig
 from hoic.train.inference import CompiledMLP
+from hoic.train.memory import retain_freed_memory
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 
@@ -84,6 +85,7 @@ class RolloutWorker:
 
     def __init__(self, make_env: EnvFactory, config: TrainConfig, index: int) -> None:
         torch.set_num_threads(1)
+        retain_freed_memory()
         self.config = config
         self.index = index
         self.envs = [make_env() for _ in range(config.envs_per_worker)]

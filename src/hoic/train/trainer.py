@@ -33,6 +33,7 @@ from hoic.train.checkpoint import (
     save_checkpoint,
 )
 from hoic.train.config import TrainConfig
+from hoic.train.memory import retain_freed_memory
 from hoic.train.networks import GaussianPolicy, ValueFunction
 from hoic.train.normalizer import RunningNormalizer
 from hoic.train.ppo import Batch, PPOUpdate, gae
@@ -203,6 +204,7 @@ class Trainer:
         self, name: str, config: TrainConfig, run_dir: Path, observations: int, actions: int
     ) -> None:
         self.object_name, self.config, self.run_dir = name, config, run_dir
+        retain_freed_memory()
         torch.manual_seed(config.seed)
         ppo = config.ppo
         self.device = torch.device("cpu")
@@ -283,7 +285,9 @@ class Trainer:
         terminated = np.concatenate([s.terminated for s in segments], axis=1)
         truncated = np.concatenate([s.truncated for s in segments], axis=1)
         final = np.concatenate([s.final_observations for s in segments], axis=0)
-        norm = torch.from_numpy(self.normalizer.normalize(obs.reshape(steps * envs, -1)))
+        norm = self.update.cast_inputs(
+            torch.from_numpy(self.normalizer.normalize(obs.reshape(steps * envs, -1)))
+        )
         values = self.update.evaluate(self.value, norm).numpy().reshape(steps, envs)
         next_values = np.zeros((steps, envs))
         next_values[:-1] = values[1:]
