@@ -406,7 +406,7 @@ def _extra(name: str, value: Any, num_frames: int) -> NDArray[Any]:
         raise SequenceError(
             name,
             f"count {counts[frame]} is negative",
-            "store the number of contacts per frame",
+            "store a non-negative count per frame",
             frame=frame,
         )
     return counts

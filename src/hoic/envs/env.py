@@ -52,12 +52,23 @@ _NO_RESIDUAL = ("residual_force", "residual_torque", "residual_score")
 """Record entries left out of `info` without compensation (there is no physics reward)."""
 
 
-def _check_sequences(object_name: str, sequences: SequenceOf[Sequence], config: EnvConfig) -> float:
+def _check_sequences(
+    object_name: str,
+    sequences: SequenceOf[Sequence],
+    config: EnvConfig,
+    hand_scale: float | None,
+) -> float:
     """Validates the references and returns their common hand scale."""
     if isinstance(sequences, Sequence):
         sequences = [sequences]
     if len(sequences) == 0:
-        raise SequenceError("sequences", "none given", "pass at least one reference sequence")
+        if hand_scale is None:
+            raise SequenceError(
+                "sequences",
+                "none given",
+                "pass at least one reference sequence (or hand_scale for an env driven by follow)",
+            )
+        return float(hand_scale)
     scales = []
     for k, seq in enumerate(sequences):
         if not isinstance(seq, Sequence):
@@ -92,6 +103,12 @@ def _check_sequences(object_name: str, sequences: SequenceOf[Sequence], config: 
             f"differs between the references ({min(scales)} to {max(scales)})",
             "give one env references of one hand size (one env per tracked hand)",
         )
+    if hand_scale is not None and abs(hand_scale - scales[0]) > 1e-9:
+        raise SequenceError(
+            "meta.hand_scale",
+            f"is {scales[0]}, the env was given hand_scale = {hand_scale}",
+            "leave hand_scale out when passing sequences",
+        )
     return scales[0]
 
 
@@ -113,6 +130,8 @@ class HOImitationEnv(gym.Env):
         render_mode: Only None is supported (use `hoic.render` on `scene`).
         model: The scene model of another env of this object and config to share
             (`build_scene`'s `model`); envs stepped in turn in one process run faster on one.
+        hand_scale: The hand's size for an env without `sequences`, which then runs only on
+            references given to `follow` (refinement).
 
     Attributes:
         scene: The simulated scene.
@@ -136,6 +155,7 @@ class HOImitationEnv(gym.Env):
         render_mode: str | None = None,
         *,
         model: mujoco.MjModel | None = None,
+        hand_scale: float | None = None,
     ) -> None:
         super().__init__()
         if render_mode is not None:
@@ -146,7 +166,7 @@ class HOImitationEnv(gym.Env):
         self.config = config = config or EnvConfig()
         if isinstance(sequences, Sequence):
             sequences = [sequences]
-        hand_scale = _check_sequences(object_name, sequences, config)
+        hand_scale = _check_sequences(object_name, sequences, config, hand_scale)
         scene_config = replace(
             config.scene,
             timestep=config.timestep,
@@ -175,6 +195,7 @@ class HOImitationEnv(gym.Env):
         self._qp_params = self._solver.params(config.physics)
         self._qp_wrench = np.zeros(6)
         self._wrench = np.zeros(6)
+        self._residual = np.zeros(6)
         self._velocity_state = np.zeros(6)
         if not config.action.compensation:
             self._physics_mode = kernels.PHYSICS_OFF
@@ -196,7 +217,7 @@ class HOImitationEnv(gym.Env):
         )
         self._obs = np.zeros(n_obs, dtype=np.float32)
         self._record = np.zeros(kernels.RECORD_SIZE)
-        self._ref: Reference = self.references[0]
+        self._ref: Reference | None = self.references[0] if self.references else None
         self._sequence = 0
         self._t = 0
         self._done = True
@@ -297,9 +318,60 @@ class HOImitationEnv(gym.Env):
             The observation and ``{"sequence", "frame"}``.
         """
         super().reset(seed=seed)
+        if not self.references:
+            raise ConfigError("this env has no references of its own; start it with follow()")
         k, s = self._draw_start(options)
-        ref = self._ref = self.references[k]
+        return self._begin(self.references[k], k, s)
+
+    def follow(
+        self, reference: Reference, frame: int = 0
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Starts an episode at `frame` of a reference that is not one of `references` (the
+        refiner's: `ReferenceBuilder.reference()` on this env's scene).
+
+        Returns:
+            The observation and ``{"sequence": -1, "frame": frame}``.
+
+        Raises:
+            ConfigError: `frame` is not a frame of `reference` before its last.
+        """
+        if not 0 <= frame <= reference.num_frames - 2:
+            raise ConfigError(
+                f"follow frame = {frame} is out of range; use 0..{reference.num_frames - 2}"
+            )
+        return self._begin(reference, -1, frame)
+
+    def extend_reference(self, reference: Reference) -> None:
+        """Continues the running episode on a longer version of its reference: the same frames
+        so far and new ones after them (streaming refinement)."""
+        if self._ref is not None and reference.num_frames < self._ref.num_frames:
+            raise ConfigError(
+                f"the new reference has {reference.num_frames} frames, fewer than the "
+                f"{self._ref.num_frames} of the one it extends"
+            )
+        self._ref = reference
+
+    @property
+    def compensation_wrench(self) -> FloatArray:
+        """The compensation force (N) and torque (N·m) of the last step, world frame, about the
+        object's centre of mass (6,); zeros without compensation."""
+        return self._wrench.copy()
+
+    @property
+    def residual_wrench(self) -> FloatArray:
+        """The residual force (N) and torque (N·m) of the last step, world frame, about the
+        object's centre of mass (6,): the part of the object's required wrench the contact
+        model does not explain (the compensation itself without a contact model)."""
+        return self._residual.copy()
+
+    def _begin(
+        self, ref: Reference, k: int, s: int
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Puts hand and object on frame `s` of `ref` and observes."""
+        self._ref = ref
         self._sequence, self._t, self._done = k, s, False
+        self._wrench[:] = 0.0
+        self._residual[:] = 0.0
         model, data, index = self.scene.model, self.scene.data, self.scene.index
         # mj_resetData's effect on everything stepping reads, without clearing its whole arena
         mujoco.mj_setState(model, data, self._reset_state, _RESET_STATE)
@@ -370,6 +442,7 @@ class HOImitationEnv(gym.Env):
             self.config.policy_frequency,
             self._physics_mode,
             self._wrench,
+            self._residual,
             self._qp_params,
             columns,
             lower,
@@ -391,6 +464,7 @@ class HOImitationEnv(gym.Env):
         if solved is None:
             return
         residual = solved[4]
+        self._residual[:] = residual
         f_res, t_res = float(np.linalg.norm(residual[:3])), float(np.linalg.norm(residual[3:]))
         score = f_res + self._reward_config.w_torque * t_res
         record[at : at + 3] = f_res, t_res, score

@@ -427,6 +427,7 @@ def post_step(
     fps: float,
     physics_mode: int,
     wrench: np.ndarray,
+    residual: np.ndarray,
     qp_params: np.ndarray,
     columns: np.ndarray,
     lower: np.ndarray,
@@ -441,7 +442,8 @@ def post_step(
 
     Expects MuJoCo's state after `mj_step` and `mj_kinematics` (contacts and ``cvel`` of the last
     substep, poses of the new state). Writes `obs` (float32, `hoic.envs.observation`) and
-    `record` (`RECORD_NAMES`), and moves `velocity_state` (the object's centre-of-mass velocity
+    `record` (`RECORD_NAMES`) and `residual` (the residual force and torque about the centre of
+    mass, world frame, (6,)), and moves `velocity_state` (the object's centre-of-mass velocity
     and world angular velocity at the previous step, (6,)) on to this step.
 
     Args:
@@ -487,7 +489,7 @@ def post_step(
     mean_omega = 0.5 * (omega + velocity_state[3:])
     velocity_state[:3] = vel
     velocity_state[3:] = omega
-    residual = np.zeros(6)
+    residual[:] = 0.0
     outcome = QP_NO_MODEL
     if physics_mode != PHYSICS_OFF:
         force, torque = target_wrench(

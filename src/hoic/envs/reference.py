@@ -1,5 +1,6 @@
-"""The kinematic reference of one sequence, precomputed once: joint positions and velocities,
-forward kinematics of the hand, and the object's pose and velocity, per frame.
+"""The kinematic reference of one sequence: joint positions and velocities, forward
+kinematics of the hand, and the object's pose and velocity, per frame, built frame by frame
+(`ReferenceBuilder`; all at once for training, as frames arrive for streaming refinement).
 
 Velocities are finite differences at the sequence's rate (central, second-order one-sided at the
 ends). Angular velocities are in the **world** frame; MuJoCo's free joint stores the object's
@@ -13,12 +14,11 @@ from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from hoic.assets.hand import root_hinge_angles
 from hoic.errors import SequenceError
-from hoic.physics.audit import world_angular_velocity
-from hoic.rotations import quat_normalize, quat_to_matrix
+from hoic.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
 
 if TYPE_CHECKING:
     from hoic.data.sequence import Sequence
@@ -70,9 +70,141 @@ class Reference:
         return int(self.hand_qpos.shape[0])
 
 
-def _derivative(x: FloatArray, fps: float) -> FloatArray:
-    edge = 2 if x.shape[0] >= 3 else 1
-    return np.gradient(x, axis=0, edge_order=edge) * fps
+def _log(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Rotation vector of the world-frame rotation from b to a."""
+    return quat_to_rotvec(quat_multiply(a, quat_conjugate(b)))
+
+
+class ReferenceBuilder:
+    """Builds a `Reference` frame by frame, as a tracker delivers them.
+
+    Each frame's kinematics is computed once, when it arrives. Velocities are finite differences
+    at the sequence's rate: central where both neighbours exist, second-order one-sided at the
+    first and at the current last frame (first-order while there are two frames), so a frame's
+    value is final once the next frame (for the first frame: the next two) arrived. Angular
+    velocities: ω_t = log(q_{t+1} q_{t−1}⁻¹)·fps/2, one-sided (4 log(q_1 q_0⁻¹) − log(q_2 q_0⁻¹))·
+    fps/2, as `hoic.physics.audit.world_angular_velocity`. Root yaw and roll stay continuous: each
+    frame's hinge angles are taken nearest to the previous frame's.
+
+    Args:
+        scene: A scene of the sequence's object and hand scale (its model is not modified).
+        fps: The frame rate (Hz).
+        capacity: Frames to allocate for at first (grows as needed).
+    """
+
+    def __init__(self, scene: Scene, fps: float, capacity: int = 64) -> None:
+        self.fps = float(fps)
+        self._model, self._index = scene.model, scene.index
+        self._data = mujoco.MjData(scene.model)
+        index = scene.index
+        self._bodies = np.concatenate([[index.palm_body], index.hand_bodies[1:]])
+        self._num = 0
+        self._final = 0  # frames whose velocities no later frame changes
+        self._arrays: dict[str, FloatArray] = {}
+        num_points = len(self._bodies) + len(index.fingertip_sites)
+        self._shapes = {
+            "hand_qpos": (26,),
+            "hand_qvel": (26,),
+            "root_rot": (3, 3),
+            "points": (num_points, 3),
+            "body_quat": (len(self._bodies), 4),
+            "obj_pos": (3,),
+            "obj_quat": (4,),
+            "obj_rot": (3, 3),
+            "obj_vel": (3,),
+            "obj_omega": (3,),
+            "obj_qvel": (6,),
+        }
+        self._allocate(max(int(capacity), 2))
+
+    @property
+    def num_frames(self) -> int:
+        """Frames appended so far."""
+        return self._num
+
+    def _allocate(self, capacity: int) -> None:
+        for name, shape in self._shapes.items():
+            grown = np.zeros((capacity, *shape))
+            if name in self._arrays:
+                grown[: self._num] = self._arrays[name][: self._num]
+            self._arrays[name] = grown
+
+    def append(
+        self,
+        hand_root_pos: ArrayLike,
+        hand_root_quat: ArrayLike,
+        hand_joints: ArrayLike,
+        obj_pos: ArrayLike,
+        obj_quat: ArrayLike,
+    ) -> None:
+        """Adds the next frame (the sequence format's pose fields of one frame)."""
+        a, t = self._arrays, self._num
+        if t == a["hand_qpos"].shape[0]:
+            self._allocate(2 * t)
+        previous = a["hand_qpos"][t - 1, 3:6] if t else None
+        hinges = root_hinge_angles(np.asarray(hand_root_quat)[None], reference=previous)[0]
+        a["hand_qpos"][t, :3] = hand_root_pos
+        a["hand_qpos"][t, 3:6] = hinges
+        a["hand_qpos"][t, 6:] = hand_joints
+        a["obj_pos"][t] = obj_pos
+        data, index, bodies = self._data, self._index, self._bodies
+        data.qpos[index.hand_qpos] = a["hand_qpos"][t]
+        data.qpos[index.object_qpos[:3]] = obj_pos
+        data.qpos[index.object_qpos[3:]] = obj_quat
+        mujoco.mj_kinematics(self._model, data)  # also normalises the quaternions
+        a["points"][t, : len(bodies)] = data.xpos[bodies]
+        a["points"][t, len(bodies) :] = data.site_xpos[index.fingertip_sites]
+        a["body_quat"][t] = data.xquat[bodies]
+        a["root_rot"][t] = data.xmat[bodies[0]].reshape(3, 3)
+        a["obj_quat"][t] = data.xquat[index.object_body]
+        a["obj_rot"][t] = data.xmat[index.object_body].reshape(3, 3)
+        self._num = t + 1
+
+    def _velocities(self, t: int) -> None:
+        """(Re)computes frame t's velocities from the frames present."""
+        a, n, fps = self._arrays, self._num, self.fps
+        q = a["obj_quat"]
+        for rate, value in (("hand_qvel", "hand_qpos"), ("obj_vel", "obj_pos")):
+            x = a[value]
+            if n == 1:
+                a[rate][t] = 0.0
+            elif n == 2:
+                a[rate][t] = (x[1] - x[0]) * fps
+            elif t == 0:
+                a[rate][t] = (-1.5 * x[0] + 2.0 * x[1] - 0.5 * x[2]) * fps
+            elif t == n - 1:
+                a[rate][t] = (0.5 * x[t - 2] - 2.0 * x[t - 1] + 1.5 * x[t]) * fps
+            else:
+                a[rate][t] = (x[t + 1] - x[t - 1]) * (0.5 * fps)
+        if n == 1:
+            omega = np.zeros(3)
+        elif n == 2:
+            omega = _log(q[1], q[0]) * fps
+        elif t == 0:
+            omega = (4.0 * _log(q[1], q[0]) - _log(q[2], q[0])) * (0.5 * fps)
+        elif t == n - 1:
+            omega = (4.0 * _log(q[t], q[t - 1]) - _log(q[t], q[t - 2])) * (0.5 * fps)
+        else:
+            omega = _log(q[t + 1], q[t - 1]) * (0.5 * fps)
+        a["obj_omega"][t] = omega
+        a["obj_qvel"][t, :3] = a["obj_vel"][t]
+        a["obj_qvel"][t, 3:] = a["obj_rot"][t].T @ omega
+
+    def reference(self) -> Reference:
+        """The reference of the frames so far (views, valid until the next `append`)."""
+        n, a = self._num, self._arrays
+        if n < 2:
+            raise SequenceError("frames", f"{n} frame(s)", "use a sequence of at least 2 frames")
+        # from three frames on, the first frame's one-sided difference and an inner frame's
+        # central one are final; the last frame's is redone on every call
+        if n == 2:
+            self._velocities(0)
+        for t in range(self._final, n - 1) if n >= 3 else ():
+            self._velocities(t)
+        self._final = n - 1 if n >= 3 else 0
+        self._velocities(n - 1)
+        views = {name: array[:n] for name, array in a.items()}
+        return Reference(fps=self.fps, root_pos=views["points"][:, 0], **views)
 
 
 def build_reference(scene: Scene, sequence: Sequence) -> Reference:
@@ -88,40 +220,13 @@ def build_reference(scene: Scene, sequence: Sequence) -> Reference:
     num = sequence.num_frames
     if num < 2:
         raise SequenceError("frames", f"{num} frame(s)", "use a sequence of at least 2 frames")
-    model, index = scene.model, scene.index
-    hinges = root_hinge_angles(sequence.hand_root_quat)
-    qpos = np.concatenate([sequence.hand_root_pos, hinges, sequence.hand_joints], axis=1)
-    obj_quat = quat_normalize(sequence.obj_quat)
-    data = mujoco.MjData(model)
-    bodies = np.concatenate([[index.palm_body], index.hand_bodies[1:]])
-    points = np.empty((num, len(bodies) + len(index.fingertip_sites), 3))
-    body_quat = np.empty((num, len(bodies), 4))
+    builder = ReferenceBuilder(scene, sequence.fps, capacity=num)
     for t in range(num):
-        data.qpos[index.hand_qpos] = qpos[t]
-        data.qpos[index.object_qpos[:3]] = sequence.obj_pos[t]
-        data.qpos[index.object_qpos[3:]] = obj_quat[t]
-        mujoco.mj_kinematics(model, data)
-        points[t, : len(bodies)] = data.xpos[bodies]
-        points[t, len(bodies) :] = data.site_xpos[index.fingertip_sites]
-        body_quat[t] = data.xquat[bodies]
-    fps = float(sequence.fps)
-    obj_rot = quat_to_matrix(obj_quat)
-    obj_vel = _derivative(np.asarray(sequence.obj_pos, dtype=np.float64), fps)
-    obj_omega = world_angular_velocity(obj_quat, fps)
-    return Reference(
-        fps=fps,
-        hand_qpos=qpos,
-        hand_qvel=_derivative(qpos, fps),
-        root_pos=points[:, 0].copy(),
-        root_rot=quat_to_matrix(body_quat[:, 0]),
-        points=points,
-        body_quat=quat_normalize(body_quat),
-        obj_pos=np.array(sequence.obj_pos, dtype=np.float64),
-        obj_quat=obj_quat,
-        obj_rot=obj_rot,
-        obj_vel=obj_vel,
-        obj_omega=obj_omega,
-        obj_qvel=np.concatenate(
-            [obj_vel, np.stack([r.T @ w for r, w in zip(obj_rot, obj_omega, strict=True)])], axis=1
-        ),
-    )
+        builder.append(
+            sequence.hand_root_pos[t],
+            sequence.hand_root_quat[t],
+            sequence.hand_joints[t],
+            sequence.obj_pos[t],
+            sequence.obj_quat[t],
+        )
+    return builder.reference()

@@ -1,0 +1,167 @@
+"""The one control step of refinement, shared by the offline and the streaming refiner.
+
+A `ControlLoop` runs an imitation env (`hoic.envs.HOImitationEnv`, no references of its own) on
+a reference that the caller builds frame by frame (`hoic.envs.reference.ReferenceBuilder`):
+`start` puts the simulation on the reference's first frame, and each `advance` applies the
+policy's deterministic action (the mean), steps the simulator one policy step and returns the
+refined frame. When the simulation loses the reference (the env's termination thresholds, or a
+simulator failure) the loop puts it back on the reference at that frame and marks the frame, as
+the authors' online system did.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from hoic.envs import EnvConfig, HOImitationEnv
+from hoic.envs.reference import Reference
+from hoic.errors import ConfigError
+from hoic.policy import Policy
+from hoic.rotations import quat_normalize
+from hoic.scene.build import Scene
+from hoic.scene.state import HandObjectState, read_state
+from hoic.train.inference import CompiledMLP
+from hoic.train.normalizer import normalize
+
+FloatArray = NDArray[np.float64]
+Actor = Callable[[NDArray[np.float32]], NDArray]
+"""Maps an observation (O,) to an action in [−1, 1]."""
+
+
+@dataclass(frozen=True)
+class RefinedFrame:
+    """One frame of a refined motion.
+
+    Attributes:
+        index: The frame's number in the sequence.
+        state: Hand and object pose (the sequence format's fields).
+        compensation: Compensation force (N) and torque (N·m) applied over the step that ended
+            on this frame, world frame, about the object's centre of mass (6,).
+        residual: The part of the object's required wrench the contact model does not explain
+            at this frame, same frame and units (6,).
+        num_contacts: Hand–object contacts.
+        reset: The simulation lost the input here and was put back on it (the pose is then
+            the input's).
+    """
+
+    index: int
+    state: HandObjectState
+    compensation: FloatArray
+    residual: FloatArray
+    num_contacts: int
+    reset: bool
+
+
+def policy_actor(policy: Policy) -> Actor:
+    """The policy's deterministic action (its mean) as a compiled forward pass."""
+    mean = CompiledMLP(policy.network.mean)
+    mu = policy.normalizer_mean.astype(np.float32)
+    sigma = policy.normalizer_std.astype(np.float32)
+    clip = float(policy.meta["observation_clip"])
+
+    def act(observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        return mean(normalize(observation[None], mu, sigma, clip))[0]
+
+    return act
+
+
+class ControlLoop:
+    """Steps the simulation along a reference with a policy (or with none: PD tracking).
+
+    Args:
+        object_name: The object.
+        env_config: The env configuration (a policy's `Policy.env_config`).
+        hand_scale: The size of the hand of the input.
+        actor: The action of an observation; None applies zero actions (the PD targets are the
+            reference itself, and no compensation).
+        model: A compiled scene model of this object and config to share.
+    """
+
+    def __init__(
+        self,
+        object_name: str,
+        env_config: EnvConfig,
+        hand_scale: float,
+        actor: Actor | None,
+        model: mujoco.MjModel | None = None,
+    ) -> None:
+        self.env = HOImitationEnv(object_name, (), env_config, model=model, hand_scale=hand_scale)
+        self.actor = actor
+        self._zero_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
+        self._observation: NDArray[np.float32] | None = None
+        self._frame = -1
+        self.resets = 0
+
+    @property
+    def scene(self) -> Scene:
+        """The simulated scene."""
+        return self.env.scene
+
+    def start(self, reference: Reference) -> RefinedFrame:
+        """Puts the simulation on the reference's first frame and returns that frame."""
+        self._observation, _ = self.env.follow(reference, 0)
+        self._frame = 0
+        return self._frame_out(reset=False, num_contacts=0)
+
+    def advance(self, reference: Reference) -> RefinedFrame:
+        """Runs one policy step towards the next frame of `reference` (the reference `start`
+        got, or a longer version of it) and returns that frame.
+
+        Raises:
+            ConfigError: Not started, or `reference` ends before the next frame.
+        """
+        if self._observation is None:
+            raise ConfigError("advance() before start(); start the loop on a reference first")
+        frame = self._frame + 1
+        if frame >= reference.num_frames:
+            raise ConfigError(
+                f"the reference ends at frame {reference.num_frames - 1}; cannot refine "
+                f"frame {frame}"
+            )
+        self.env.extend_reference(reference)
+        action = self._zero_action if self.actor is None else self.actor(self._observation)
+        observation, _, terminated, _, info = self.env.step(action)
+        self._frame = frame
+        self._observation = observation
+        num_contacts = int(info.get("num_contacts", 0))
+        if not terminated:
+            return self._frame_out(reset=False, num_contacts=num_contacts)
+        self.resets += 1  # back onto the input (the last frame has nothing left to follow)
+        out = RefinedFrame(
+            index=frame,
+            state=reference_state(reference, frame),
+            compensation=self.env.compensation_wrench,
+            residual=self.env.residual_wrench,
+            num_contacts=num_contacts,
+            reset=True,
+        )
+        if frame <= reference.num_frames - 2:
+            self._observation, _ = self.env.follow(reference, frame)
+        return out
+
+    def _frame_out(self, reset: bool, num_contacts: int) -> RefinedFrame:
+        env = self.env
+        return RefinedFrame(
+            index=self._frame,
+            state=read_state(env.scene),
+            compensation=env.compensation_wrench,
+            residual=env.residual_wrench,
+            num_contacts=num_contacts,
+            reset=reset,
+        )
+
+
+def reference_state(reference: Reference, frame: int) -> HandObjectState:
+    """The reference's pose at `frame` (palm pose as `read_state` reports it)."""
+    return HandObjectState(
+        hand_root_pos=reference.root_pos[frame].copy(),
+        hand_root_quat=quat_normalize(reference.body_quat[frame, 0]),
+        hand_joints=reference.hand_qpos[frame, 6:].copy(),
+        obj_pos=reference.obj_pos[frame].copy(),
+        obj_quat=quat_normalize(reference.obj_quat[frame]),
+    )

@@ -1,0 +1,82 @@
+"""Streaming refinement: frames in as a tracker delivers them, refined frames out after a fixed
+look-ahead."""
+
+from __future__ import annotations
+
+from hoic.envs.reference import ReferenceBuilder
+from hoic.errors import ConfigError
+from hoic.policy import Policy
+from hoic.refine.control import ControlLoop, RefinedFrame, policy_actor
+from hoic.scene.state import HandObjectState
+
+
+class StreamingRefiner:
+    """Refines a stream of tracked frames with a look-ahead of N frames.
+
+    The refined frame t comes out of the `push` of input frame t + N; `flush` returns the rest
+    once the stream ends. On the same frames the output equals `refine_sequence`'s.
+
+    Args:
+        policy: The policy (`hoic.policy.Policy.load`).
+        object_name: The tracked object; must be the policy's.
+        lookahead: N ≥ the policy's future frames (default) and ≥ 2 (the first frame's velocity
+            is a one-sided difference over three frames).
+        hand_scale: The size of the tracked hand (`Sequence.hand_scale`).
+
+    Raises:
+        ConfigError: Another object than the policy's, or a look-ahead it cannot use.
+    """
+
+    def __init__(
+        self,
+        policy: Policy,
+        object_name: str,
+        lookahead: int | None = None,
+        hand_scale: float = 1.0,
+    ) -> None:
+        if object_name != policy.object_name:
+            raise ConfigError(
+                f"object {object_name!r}: the policy was trained for {policy.object_name!r}; "
+                "use a policy of the tracked object"
+            )
+        future = policy.env_config.future_frames
+        self.lookahead = max(future, 2) if lookahead is None else int(lookahead)
+        if self.lookahead < max(future, 2):
+            raise ConfigError(
+                f"lookahead = {self.lookahead}: the policy observes {future} future frames and "
+                f"the first frame's velocity needs 2; use lookahead >= {max(future, 2)}"
+            )
+        self._loop = ControlLoop(object_name, policy.env_config, hand_scale, policy_actor(policy))
+        self._builder = ReferenceBuilder(self._loop.scene, policy.env_config.policy_frequency)
+        self._emitted = 0
+        self._flushed = False
+
+    @property
+    def resets(self) -> int:
+        """How often the simulation was put back on the input so far."""
+        return self._loop.resets
+
+    def push(self, frame: HandObjectState) -> RefinedFrame | None:
+        """Adds the next tracked frame; returns the refined frame it completes, if any."""
+        if self._flushed:
+            raise ConfigError("push() after flush(); start a new StreamingRefiner")
+        builder = self._builder
+        f = frame
+        builder.append(f.hand_root_pos, f.hand_root_quat, f.hand_joints, f.obj_pos, f.obj_quat)
+        if builder.num_frames - 1 < self._emitted + self.lookahead:
+            return None
+        return self._next()
+
+    def flush(self) -> list[RefinedFrame]:
+        """Ends the stream: refines the frames still waiting for their look-ahead."""
+        self._flushed = True
+        if self._builder.num_frames < 2:
+            return []
+        return [self._next() for _ in range(self._emitted, self._builder.num_frames)]
+
+    def _next(self) -> RefinedFrame:
+        reference = self._builder.reference()
+        loop = self._loop
+        out = loop.start(reference) if self._emitted == 0 else loop.advance(reference)
+        self._emitted += 1
+        return out

@@ -1,0 +1,162 @@
+"""Tests of refinement (`hoic.refine`): the shared control step, offline and streaming."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hoic.data import Sequence, load_sequence, save_sequence
+from hoic.data.bundled import bundled_sequences
+from hoic.envs.reference import ReferenceBuilder, build_reference
+from hoic.errors import ConfigError, SequenceError
+from hoic.physics.audit import world_angular_velocity
+from hoic.policy import Policy, export_policy
+from hoic.refine import StreamingRefiner, pd_tracking, refine_sequence
+from hoic.scene import build_scene
+from hoic.scene.state import frame_state
+from hoic.train import PPOConfig, TrainConfig
+from hoic.train.trainer import Trainer
+
+FRAMES = 90
+_POSE = ("hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat")
+
+
+@pytest.fixture(scope="module")
+def clip() -> Sequence:
+    """3 s of the first bundled box test sequence (with its ground truth)."""
+    return load_sequence(bundled_sequences("box")[0]).slice_frames(0, FRAMES)
+
+
+@pytest.fixture(scope="module")
+def policy(tmp_path_factory: pytest.TempPathFactory) -> Policy:
+    """An untrained box policy (seeded weights), exported like a trained one."""
+    folder = tmp_path_factory.mktemp("policy")
+    config = TrainConfig(ppo=PPOConfig(policy_hidden=(32,), value_hidden=(16,)))
+    Trainer("box", config, folder / "run", 617, 32).save()
+    export_policy(folder / "run", folder / "box")
+    return Policy.load(folder / "box")
+
+
+def _stream(policy: Policy, clip: Sequence, lookahead: int | None) -> tuple[list, list[int]]:
+    refiner = StreamingRefiner(policy, "box", lookahead, hand_scale=clip.hand_scale)
+    frames, emitted_at = [], []
+    for t in range(clip.num_frames):
+        out = refiner.push(frame_state(clip, t))
+        if out is not None:
+            frames.append(out)
+            emitted_at.append(t)
+    return frames + refiner.flush(), emitted_at
+
+
+@pytest.mark.parametrize("lookahead", [None, 8])
+def test_streaming_equals_offline(policy: Policy, clip: Sequence, lookahead: int | None) -> None:
+    offline = refine_sequence(policy, clip).sequence
+    frames, emitted_at = _stream(policy, clip, lookahead)
+    n = 5 if lookahead is None else lookahead  # the policy observes 5 future frames
+    assert [f.index for f in frames] == list(range(FRAMES))
+    # frame t comes out of the push of frame t + N, the last N ones from flush
+    assert emitted_at == list(range(n, FRAMES))
+    for name in ("hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat"):
+        streamed = np.array([getattr(f.state, name) for f in frames])
+        np.testing.assert_array_equal(streamed, getattr(offline, name), err_msg=name)
+    np.testing.assert_array_equal(
+        np.array([f.residual[:3] for f in frames]), offline.extras["residual_force"]
+    )
+    np.testing.assert_array_equal(
+        np.array([f.num_contacts for f in frames]), offline.extras["num_contacts"]
+    )
+    # the simulation moved away from the input (it is not a copy)
+    assert np.abs(offline.hand_joints[1:] - clip.hand_joints[1:]).max() > 1e-3
+
+
+def test_refined_output_file(policy: Policy, clip: Sequence, tmp_path: Path) -> None:
+    refined = refine_sequence(policy, clip)
+    out = refined.sequence
+    assert out.num_frames == FRAMES and not out.has_ground_truth
+    assert out.object == "box" and out.fps == clip.fps
+    np.testing.assert_array_equal(out.camera_K, clip.camera_K)
+    # frame 0 is the input's pose, the simulation starts there
+    np.testing.assert_allclose(out.obj_pos[0], clip.obj_pos[0], atol=1e-12)
+    np.testing.assert_allclose(out.hand_root_pos[0], clip.hand_root_pos[0], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(out.hand_root_quat, axis=1), 1.0)
+    # the compensation is the policy's (bounded by the action scales) and it was applied
+    assert np.abs(out.extras["compensation_force"][1:]).max() > 0.0
+    assert out.meta["refinement"]["method"] == "hoic"
+    assert out.meta["refinement"]["resets"] == refined.num_resets
+    again = load_sequence(save_sequence(out, tmp_path / "refined.npz"))
+    for name, value in out.extras.items():
+        np.testing.assert_array_equal(again.extras[name], value, err_msg=name)
+
+
+def test_losing_the_input_resets_to_it(policy: Policy, clip: Sequence) -> None:
+    def push_up(observation: np.ndarray) -> np.ndarray:
+        action = np.zeros(32, dtype=np.float32)
+        action[28] = 1.0  # the largest upward compensation force: the object flies off
+        return action
+
+    refined = refine_sequence(policy, clip, actor=push_up)
+    out = refined.sequence
+    frames = refined.reset_frames
+    assert refined.num_resets >= 2
+    np.testing.assert_array_equal(np.flatnonzero(out.extras["reset"]), frames)
+    # a reset frame is the input's pose; between resets the object rose above the input
+    np.testing.assert_allclose(out.obj_pos[frames], clip.obj_pos[frames], atol=1e-9)
+    np.testing.assert_allclose(out.hand_joints[frames], clip.hand_joints[frames], atol=1e-9)
+    between = np.setdiff1d(np.arange(1, FRAMES), frames)
+    assert (out.obj_pos[between, 2] > clip.obj_pos[between, 2]).mean() > 0.9
+    assert out.meta["refinement"]["reset_frames"] == frames.tolist()
+
+
+def test_pd_tracking_uses_no_compensation(clip: Sequence, monkeypatch, tmp_path) -> None:
+    monkeypatch.chdir(tmp_path)
+    out = pd_tracking(clip).sequence
+    assert not out.extras["compensation_force"].any()
+    assert not out.extras["compensation_torque"].any()
+    assert out.meta["refinement"]["method"] == "pd_only"
+    # the servos follow the input's hand
+    palm_error = np.linalg.norm(out.hand_root_pos - clip.hand_root_pos, axis=1)
+    assert palm_error.mean() < 0.02
+    # the hand touches the object, and without compensation nothing holds it up: it falls
+    assert out.extras["num_contacts"].max() > 0
+    assert out.obj_pos[-1, 2] < clip.obj_pos[-1, 2] - 0.05
+
+
+def test_bad_input(policy: Policy, clip: Sequence) -> None:
+    bottle = dataclasses.replace(clip, object="bottle")
+    with pytest.raises(SequenceError, match="trained for 'box'"):
+        refine_sequence(policy, bottle)
+    with pytest.raises(SequenceError, match="fps"):
+        refine_sequence(policy, dataclasses.replace(clip, fps=60.0))
+    with pytest.raises(ConfigError, match="trained for 'box'"):
+        StreamingRefiner(policy, "bottle")
+    with pytest.raises(ConfigError, match="lookahead >= 5"):
+        StreamingRefiner(policy, "box", lookahead=3)
+    refiner = StreamingRefiner(policy, "box")
+    assert refiner.flush() == []
+    with pytest.raises(ConfigError, match="after flush"):
+        refiner.push(frame_state(clip, 0))
+
+
+def test_reference_builder_matches_finite_differences(clip: Sequence) -> None:
+    scene = build_scene("box")
+    whole = build_reference(scene, clip)
+    g = np.gradient(whole.hand_qpos, axis=0, edge_order=2) * clip.fps
+    np.testing.assert_allclose(whole.hand_qvel, g, atol=1e-12)
+    omega = world_angular_velocity(clip.obj_quat, clip.fps)
+    np.testing.assert_allclose(whole.obj_omega, omega, atol=1e-10)
+    # the body-frame angular velocity of the free joint is Rᵀω
+    body = np.einsum("tji,tj->ti", whole.obj_rot, whole.obj_omega)
+    np.testing.assert_allclose(whole.obj_qvel[:, 3:], body, atol=1e-12)
+    # frame by frame: every frame's value is final once its successor arrived
+    builder = ReferenceBuilder(scene, clip.fps, capacity=2)
+    for t in range(clip.num_frames):
+        builder.append(*(getattr(clip, f)[t] for f in _POSE))
+        if t >= 2:
+            partial = builder.reference()
+            np.testing.assert_array_equal(partial.obj_qvel[: t - 1], whole.obj_qvel[: t - 1])
+            np.testing.assert_array_equal(partial.points, whole.points[: t + 1])
+    with pytest.raises(SequenceError, match="at least 2 frames"):
+        ReferenceBuilder(scene, clip.fps).reference()
