@@ -20,3 +20,18 @@ def _isolated_hoic_dirs(
     """Points the user data folder at a fresh folder per test and the cache at the run's one."""
     monkeypatch.setenv("HOIC_DATA_DIR", str(tmp_path / "hoic-data"))
     monkeypatch.setenv("HOIC_CACHE_DIR", str(hoic_cache_dir))
+
+
+@pytest.fixture(scope="session")
+def untrained_box_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An untrained box policy (seeded weights, small networks), exported like a trained one;
+    the path to pass to `Policy.load` or ``--policy``."""
+    from hoic.policy import export_policy
+    from hoic.train import PPOConfig, TrainConfig
+    from hoic.train.trainer import Trainer
+
+    folder = tmp_path_factory.mktemp("policy")
+    config = TrainConfig(ppo=PPOConfig(policy_hidden=(32,), value_hidden=(16,)))
+    Trainer("box", config, folder / "run", 617, 32).save()
+    export_policy(folder / "run", folder / "box")
+    return folder / "box"

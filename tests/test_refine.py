@@ -8,17 +8,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hoic.cli import main
 from hoic.data import Sequence, load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs.reference import ReferenceBuilder, build_reference
 from hoic.errors import ConfigError, SequenceError
 from hoic.physics.audit import world_angular_velocity
-from hoic.policy import Policy, export_policy
+from hoic.policy import Policy
 from hoic.refine import StreamingRefiner, pd_tracking, refine_sequence
 from hoic.scene import build_scene
 from hoic.scene.state import frame_state
-from hoic.train import PPOConfig, TrainConfig
-from hoic.train.trainer import Trainer
 
 FRAMES = 90
 _POSE = ("hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat")
@@ -31,13 +30,8 @@ def clip() -> Sequence:
 
 
 @pytest.fixture(scope="module")
-def policy(tmp_path_factory: pytest.TempPathFactory) -> Policy:
-    """An untrained box policy (seeded weights), exported like a trained one."""
-    folder = tmp_path_factory.mktemp("policy")
-    config = TrainConfig(ppo=PPOConfig(policy_hidden=(32,), value_hidden=(16,)))
-    Trainer("box", config, folder / "run", 617, 32).save()
-    export_policy(folder / "run", folder / "box")
-    return Policy.load(folder / "box")
+def policy(untrained_box_policy: Path) -> Policy:
+    return Policy.load(untrained_box_policy)
 
 
 def _stream(policy: Policy, clip: Sequence, lookahead: int | None) -> tuple[list, list[int]]:
@@ -160,3 +154,17 @@ def test_reference_builder_matches_finite_differences(clip: Sequence) -> None:
             np.testing.assert_array_equal(partial.points, whole.points[: t + 1])
     with pytest.raises(SequenceError, match="at least 2 frames"):
         ReferenceBuilder(scene, clip.fps).reference()
+
+
+def test_refine_command(untrained_box_policy: Path, clip: Sequence, tmp_path: Path, capsys) -> None:
+    source = save_sequence(clip.slice_frames(0, 30), tmp_path / "in.npz")
+    out = tmp_path / "out.npz"
+    command = ["refine", "--policy", str(untrained_box_policy), "--out", str(out), "--input"]
+    assert main([*command, str(source)]) == 0
+    refined = load_sequence(out)
+    assert refined.num_frames == 30 and refined.meta["refinement"]["method"] == "hoic"
+    assert "resets to the input" in capsys.readouterr().out
+    bottle = save_sequence(dataclasses.replace(clip, object="bottle"), tmp_path / "bottle.npz")
+    assert main([*command, str(bottle)]) != 0
+    assert "trained for 'box'" in capsys.readouterr().err
+    assert load_sequence(out).num_frames == 30  # the earlier output is untouched

@@ -133,6 +133,59 @@ def _audit(args: argparse.Namespace) -> None:
             print(f"wrote {path}")
 
 
+def _refine(args: argparse.Namespace) -> None:
+    from hoic.data import load_sequence, save_sequence
+    from hoic.policy import Policy
+    from hoic.refine import pd_tracking, refine_sequence
+
+    sequence = load_sequence(args.input)
+    if args.pd_only:
+        refined = pd_tracking(sequence, progress=True)
+    else:
+        refined = refine_sequence(Policy.load(args.policy), sequence, progress=True)
+    path = save_sequence(refined.sequence, args.out)
+    print(f"wrote {path} ({sequence.num_frames} frames, {refined.num_resets} resets to the input)")
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from dataclasses import replace
+
+    from hoic.data import load_sequence
+    from hoic.evaluate.runner import EvaluationConfig, evaluate_refinement
+
+    config = EvaluationConfig(baselines=args.baselines, video=not args.no_video)
+    config = replace(config, metrics=replace(config.metrics, iou_scale=args.iou_scale))
+    result = evaluate_refinement(
+        load_sequence(args.input), load_sequence(args.refined), args.out, config
+    )
+    print(result.table.to_markdown())
+    for path in result.files:
+        print(f"wrote {path}")
+
+
+def _render(args: argparse.Namespace) -> None:
+    from hoic.render.video import (
+        Layout,
+        RenderConfig,
+        View,
+        parse_frame_range,
+        render_comparison,
+        render_strip,
+    )
+
+    config = RenderConfig(
+        width=args.width, height=args.height, view=View(args.view), layout=Layout(args.layout)
+    )
+    frames = parse_frame_range(args.frames) if args.frames else None
+    sequences = [args.input, *args.compare]
+    if args.png:
+        out = args.out.with_suffix(".png")
+        path = render_strip(sequences, out, args.labels, frames, args.count, config)
+    else:
+        path = render_comparison(sequences, args.out, args.labels, frames, config, progress=True)
+    print(f"wrote {path}")
+
+
 def _train(args: argparse.Namespace) -> None:
     from dataclasses import replace
 
@@ -269,6 +322,69 @@ def _build_parser() -> argparse.ArgumentParser:
     audit.add_argument("file", type=Path, help="sequence .npz file (hoic.sequence/1)")
     audit.add_argument("--json", type=Path, help="write the summary as JSON here")
     audit.add_argument("--plot", type=Path, help="write a PNG of the residuals over time here")
+
+    refine = add(
+        commands,
+        "refine",
+        _refine,
+        "refine a kinematic sequence with a trained policy (physically plausible motion)",
+    )
+    method = refine.add_mutually_exclusive_group(required=True)
+    method.add_argument("--policy", type=Path, help="exported policy (hoic policy export)")
+    method.add_argument(
+        "--pd-only", action="store_true", help="no policy: PD tracking of the input (a baseline)"
+    )
+    refine.add_argument("--input", required=True, type=Path, help="kinematic .npz sequence")
+    refine.add_argument("--out", required=True, type=Path, help="output .npz (hoic.sequence/1)")
+
+    evaluate = add(
+        commands,
+        "evaluate",
+        _evaluate,
+        "compare a refinement with its input (and baselines): table, per-frame plots, video",
+    )
+    evaluate.add_argument("--input", required=True, type=Path, help="kinematic input .npz")
+    evaluate.add_argument("--refined", required=True, type=Path, help="its refinement .npz")
+    evaluate.add_argument("--out", required=True, type=Path, help="report folder")
+    evaluate.add_argument(
+        "--baselines", action="store_true", help="also evaluate smoothing and PD-only tracking"
+    )
+    evaluate.add_argument("--no-video", action="store_true", help="skip compare.mp4")
+    evaluate.add_argument(
+        "--iou-scale", type=float, default=0.5, help="IoU mask resolution relative to the camera"
+    )
+
+    render = add(
+        commands,
+        "render",
+        _render,
+        "render sequences of one object into a comparison video (mp4) or a still strip (PNG)",
+    )
+    render.add_argument("--input", required=True, type=Path, help="sequence .npz file")
+    render.add_argument(
+        "--compare", nargs="+", default=[], type=Path, help="sequence files to compare with it"
+    )
+    render.add_argument(
+        "--out", required=True, type=Path, help="output .mp4 file (with --png: its .png twin)"
+    )
+    render.add_argument("--labels", nargs="+", help="one label per file (default: file names)")
+    render.add_argument(
+        "--view",
+        choices=("camera", "side", "both"),
+        default="camera",
+        help="the tracker camera, an orbit camera beside the object, or both (one row each)",
+    )
+    render.add_argument(
+        "--layout",
+        choices=("side-by-side", "ghost"),
+        default="side-by-side",
+        help="one panel per file, or the compared files drawn over the input, semi-transparent",
+    )
+    render.add_argument("--frames", help="frames a:b (a to b - 1; default: all)")
+    render.add_argument("--png", action="store_true", help="write a still strip PNG instead")
+    render.add_argument("--count", type=int, default=5, help="frames in the strip (with --png)")
+    render.add_argument("--width", type=int, default=640, help="panel width (px)")
+    render.add_argument("--height", type=int, default=480, help="panel height (px)")
 
     training = add(commands, "train", _train, "train an imitation policy with PPO")
     training.add_argument("--object", required=True, help="object name")

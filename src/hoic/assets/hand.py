@@ -295,7 +295,8 @@ def root_hinge_angles(quats: ArrayLike, reference: ArrayLike | None = None) -> N
     """
     angles = zxy_angles_from_quat(np.atleast_2d(quats))
     for k in (0, 2):
-        angles[:, k] = np.unwrap(angles[:, k])
+        if angles.shape[0] > 1:
+            angles[:, k] = np.unwrap(angles[:, k])
         if reference is not None:
             turns = np.round((np.asarray(reference)[k] - angles[0, k]) / (2 * np.pi))
             angles[:, k] += 2 * np.pi * turns

@@ -364,9 +364,7 @@ class HOImitationEnv(gym.Env):
         model does not explain (the compensation itself without a contact model)."""
         return self._residual.copy()
 
-    def _begin(
-        self, ref: Reference, k: int, s: int
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    def _begin(self, ref: Reference, k: int, s: int) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Puts hand and object on frame `s` of `ref` and observes."""
         self._ref = ref
         self._sequence, self._t, self._done = k, s, False

@@ -10,6 +10,7 @@ what makes `--resume` exact without saving simulator states.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -52,7 +53,8 @@ class Segment:
         truncation_index: (step, env) of each truncation (K, 2).
         truncation_observations: The observation each truncation ended on (K, O).
         stats: Sums for logging: ``info/<key>`` sums over steps, ``end/<reason>`` counts,
-            ``episodes``, ``episode_length`` and ``episode_return`` sums over finished episodes.
+            ``episodes``, ``episode_length`` and ``episode_return`` sums over finished episodes,
+            ``seconds`` the collection's wall time.
     """
 
     observations: NDArray[np.float32]
@@ -111,6 +113,7 @@ class RolloutWorker:
             normalizer_state: The normaliser's `state()`.
             iteration: The iteration number (seeds, curriculum).
         """
+        started = time.perf_counter()
         self.policy.load_state_dict({k: torch.from_numpy(v) for k, v in policy_state.items()})
         self.mean.load(self.policy.mean)
         self.normalizer.load_state(normalizer_state)
@@ -166,6 +169,7 @@ class RolloutWorker:
                     obs, _ = env.reset()  # the env's generator, seeded above, goes on
                 current[k] = obs
         stats["steps"] = float(steps * m)
+        stats["seconds"] = time.perf_counter() - started
         return Segment(
             observations=observations,
             actions=actions,

@@ -358,9 +358,15 @@ def _merge_stats(segments: list[Segment]) -> dict[str, float]:
     for s in segments:
         for k, v in s.stats.items():
             total[k] = total.get(k, 0.0) + v
+    seconds = [s.stats["seconds"] for s in segments]
     steps = max(total["steps"], 1.0)
     episodes = total["episodes"]
-    out = {"steps": total["steps"], "episodes": episodes}
+    # core-seconds the faster workers waited for the slowest
+    out = {
+        "steps": total["steps"],
+        "episodes": episodes,
+        "time/worker_wait_s": max(seconds) * len(seconds) - sum(seconds),
+    }
     for key in LOGGED_INFO:
         out[f"info/{key}"] = total[f"info/{key}"] / steps
     for key in ENDINGS:
