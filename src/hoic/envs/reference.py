@@ -105,6 +105,7 @@ class ReferenceBuilder:
         self._shapes = {
             "hand_qpos": (26,),
             "hand_qvel": (26,),
+            "root_pos": (3,),
             "root_rot": (3, 3),
             "points": (num_points, 3),
             "body_quat": (len(self._bodies), 4),
@@ -155,6 +156,7 @@ class ReferenceBuilder:
         a["points"][t, : len(bodies)] = data.xpos[bodies]
         a["points"][t, len(bodies) :] = data.site_xpos[index.fingertip_sites]
         a["body_quat"][t] = data.xquat[bodies]
+        a["root_pos"][t] = data.xpos[bodies[0]]
         a["root_rot"][t] = data.xmat[bodies[0]].reshape(3, 3)
         a["obj_quat"][t] = data.xquat[index.object_body]
         a["obj_rot"][t] = data.xmat[index.object_body].reshape(3, 3)
@@ -204,7 +206,7 @@ class ReferenceBuilder:
         self._final = n - 1 if n >= 3 else 0
         self._velocities(n - 1)
         views = {name: array[:n] for name, array in a.items()}
-        return Reference(fps=self.fps, root_pos=views["points"][:, 0], **views)
+        return Reference(fps=self.fps, **views)
 
 
 def build_reference(scene: Scene, sequence: Sequence) -> Reference:
