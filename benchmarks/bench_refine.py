@@ -2,16 +2,19 @@
 latency per frame (the time `push` takes, beyond waiting for the look-ahead), against the
 paper's 8 ms/frame of policy inference and the simulator alone (stepping the same states).
 
-The input is the first bundled box test sequence (its tracker input). Without `--policy` an
+The input is the first bundled box test sequence (its tracker input, 1,801 frames; the offline
+time includes building the scene and the reference, and the median of `--repeats` runs is
+reported). Without `--policy` an
 untrained policy of the default architecture is used: the work per frame is the same, though it
 loses the input (and resets) more often than a trained one; the number of resets is printed.
 
-    python benchmarks/bench_refine.py [--policy P] [--frames 900] [--json OUT]
+    python benchmarks/bench_refine.py [--policy P] [--frames N] [--repeats 3] [--json OUT]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import tempfile
@@ -71,17 +74,22 @@ def _simulator_fps(policy: Policy, sequence: Sequence) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, help="exported box policy (default: untrained)")
-    parser.add_argument("--frames", type=int, default=900, help="frames of the input to refine")
+    parser.add_argument("--frames", type=int, help="refine only the first N frames (default: all)")
+    parser.add_argument("--repeats", type=int, default=3, help="offline runs (median reported)")
     parser.add_argument("--json", type=Path, help="write the results to this file")
     args = parser.parse_args()
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     sequence = load_sequence(bundled_sequences("box")[0]).slice_frames(0, args.frames)
+    sequence = dataclasses.replace(sequence, gt={})
     with tempfile.TemporaryDirectory() as tmp:
         policy = Policy.load(args.policy) if args.policy else _untrained_policy(Path(tmp))
     refine_sequence(policy, sequence.slice_frames(0, 30))  # compile and warm up
-    tic = time.perf_counter()
-    offline = refine_sequence(policy, sequence)
-    offline_fps = sequence.num_frames / (time.perf_counter() - tic)
+    runs = []
+    for _ in range(args.repeats):
+        tic = time.perf_counter()
+        offline = refine_sequence(policy, sequence)
+        runs.append(sequence.num_frames / (time.perf_counter() - tic))
+    offline_fps = float(np.median(runs))
 
     refiner = StreamingRefiner(policy, "box", hand_scale=sequence.hand_scale)
     latencies = []
@@ -97,6 +105,7 @@ def main() -> None:
     sim_fps = _simulator_fps(policy, sequence)
     result = {
         "offline_fps": offline_fps,
+        "offline_fps_runs": runs,
         "stream_p50_ms": float(np.percentile(ms, 50)),
         "stream_p99_ms": float(np.percentile(ms, 99)),
         "stream_max_ms": float(ms.max()),
@@ -109,7 +118,8 @@ def main() -> None:
         "paper_ms_per_frame": PAPER_MS_PER_FRAME,
     }
     print(
-        f"offline: {offline_fps:,.0f} frames/s on one core ({sequence.num_frames} frames, "
+        f"offline: {offline_fps:,.0f} frames/s on one core (median of {len(runs)} runs: "
+        f"{', '.join(f'{r:,.0f}' for r in runs)}; {sequence.num_frames} frames, "
         f"{offline.num_resets} resets); the simulator alone: {sim_fps:,.0f} steps/s "
         f"(ratio {offline_fps / sim_fps:.2f})"
     )
