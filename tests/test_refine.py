@@ -11,6 +11,7 @@ import pytest
 from hoic.cli import main
 from hoic.data import Sequence, load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
+from hoic.envs import HOImitationEnv
 from hoic.envs.reference import ReferenceBuilder, build_reference
 from hoic.errors import ConfigError, SequenceError
 from hoic.physics.audit import world_angular_velocity
@@ -168,3 +169,21 @@ def test_refine_command(untrained_box_policy: Path, clip: Sequence, tmp_path: Pa
     assert main([*command, str(bottle)]) != 0
     assert "trained for 'box'" in capsys.readouterr().err
     assert load_sequence(out).num_frames == 30  # the earlier output is untouched
+
+
+def test_env_without_references_only_follows(clip: Sequence) -> None:
+    with pytest.raises(SequenceError, match="hand_scale"):
+        HOImitationEnv("box", ())
+    env = HOImitationEnv("box", (), hand_scale=clip.hand_scale)
+    with pytest.raises(ConfigError, match="follow"):
+        env.reset()
+    reference = build_reference(env.scene, clip)
+    with pytest.raises(ConfigError, match="out of range"):
+        env.follow(reference, clip.num_frames - 1)
+    _, info = env.follow(reference, 10)
+    assert info == {"sequence": -1, "frame": 10}
+    *_, info = env.step(np.zeros(32))
+    assert info["frame"] == 11
+    shorter = build_reference(env.scene, clip.slice_frames(0, 5))
+    with pytest.raises(ConfigError, match="fewer"):
+        env.extend_reference(shorter)

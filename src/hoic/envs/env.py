@@ -361,7 +361,8 @@ class HOImitationEnv(gym.Env):
     def residual_wrench(self) -> FloatArray:
         """The residual force (N) and torque (N·m) of the last step, world frame, about the
         object's centre of mass (6,): the part of the object's required wrench the contact
-        model does not explain (the compensation itself without a contact model)."""
+        model does not explain (the compensation itself with `ContactModel.NONE`; zeros without
+        compensation, where no physics reward is computed)."""
         return self._residual.copy()
 
     def _begin(self, ref: Reference, k: int, s: int) -> tuple[NDArray[np.float32], dict[str, Any]]:

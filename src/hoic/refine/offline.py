@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence as SequenceOf
 from dataclasses import dataclass, replace
 from typing import Any
@@ -75,7 +74,6 @@ def assemble_output(
         "resets": int(resets.sum()),
         "reset_frames": np.flatnonzero(resets).tolist(),
     }
-    json.dumps(meta)  # the method's description must be JSON
     sequence = Sequence(
         fps=source.fps,
         object=source.object,
