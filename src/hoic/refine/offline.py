@@ -13,7 +13,7 @@ from tqdm import tqdm
 from hoic.data.sequence import GT_HAND_SCALE_KEY, Sequence
 from hoic.envs import EnvConfig
 from hoic.envs.config import TerminationConfig
-from hoic.envs.reference import ReferenceBuilder
+from hoic.envs.reference import build_reference
 from hoic.errors import SequenceError
 from hoic.policy import Policy
 from hoic.refine.control import Actor, ControlLoop, RefinedFrame, policy_actor
@@ -101,16 +101,7 @@ def assemble_output(
 def run_loop(loop: ControlLoop, sequence: Sequence, progress: bool = False) -> list[RefinedFrame]:
     """Runs a control loop over every frame of a sequence (the full reference from the start:
     the loop reads no frame beyond its look-ahead, so this equals streaming)."""
-    builder = ReferenceBuilder(loop.scene, sequence.fps, capacity=sequence.num_frames)
-    for t in range(sequence.num_frames):
-        builder.append(
-            sequence.hand_root_pos[t],
-            sequence.hand_root_quat[t],
-            sequence.hand_joints[t],
-            sequence.obj_pos[t],
-            sequence.obj_quat[t],
-        )
-    reference = builder.reference()
+    reference = build_reference(loop.scene, sequence)  # frame by frame, as a stream builds it
     frames = [loop.start(reference)]
     for _ in tqdm(range(1, sequence.num_frames), disable=not progress, unit="frame"):
         frames.append(loop.advance(reference))
