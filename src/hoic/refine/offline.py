@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from hoic import constants as C
 from hoic.data.sequence import GT_HAND_SCALE_KEY, Sequence
 from hoic.envs import EnvConfig
 from hoic.envs.config import TerminationConfig
@@ -65,6 +66,9 @@ def assemble_output(
         method: What produced the frames, recorded in ``meta["refinement"]``.
     """
     states = [f.state for f in frames]
+    # MuJoCo's joint limits are soft: the simulated fingers pass them by up to ~0.02 rad, which
+    # the file format's ranges do not allow
+    lower, upper = np.array([C.HAND_JOINT_RANGES[j] for j in C.HAND_JOINTS]).T
     resets = np.array([f.reset for f in frames], dtype=bool)
     wrenches = np.array([f.compensation for f in frames]).reshape(-1, 6)
     residuals = np.array([f.residual for f in frames]).reshape(-1, 6)
@@ -79,7 +83,7 @@ def assemble_output(
         object=source.object,
         hand_root_pos=np.array([s.hand_root_pos for s in states]),
         hand_root_quat=np.array([s.hand_root_quat for s in states]),
-        hand_joints=np.array([s.hand_joints for s in states]),
+        hand_joints=np.clip([s.hand_joints for s in states], lower, upper),
         obj_pos=np.array([s.obj_pos for s in states]),
         obj_quat=np.array([s.obj_quat for s in states]),
         camera_K=source.camera_K,
