@@ -22,7 +22,7 @@ def _isolated_hoic_dirs(
     monkeypatch.setenv("HOIC_CACHE_DIR", str(hoic_cache_dir))
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def untrained_box_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """An untrained box policy (seeded weights, small networks), exported like a trained one;
     the path to pass to `Policy.load` or ``--policy``."""
