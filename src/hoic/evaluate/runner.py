@@ -160,9 +160,8 @@ def evaluate_refinement(
         evaluations[column] = evaluate_sequence(sequence, truth, config.metrics)
     mass, gravity = _object_weight(source.object)
     results = {column: dict(e.summary) for column, e in evaluations.items()}
-    for column, sequence in sequences.items():
-        if column in ("pd_only", "hoic"):
-            results[column]["comp_share"] = compensation_share(sequence, mass, gravity)
+    for column, sequence in sequences.items():  # NaN for the kinematic columns
+        results[column]["comp_share"] = compensation_share(sequence, mass, gravity)
     table = MetricTable.from_results(results)
     files = [
         write_markdown(table, out / "table.md"),

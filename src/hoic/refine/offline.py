@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
-from hoic import constants as C
 from hoic.data.sequence import GT_HAND_SCALE_KEY, Sequence
+from hoic.data.tracker.config import JOINT_LOWER, JOINT_UPPER
 from hoic.envs import EnvConfig
 from hoic.envs.config import TerminationConfig
 from hoic.envs.reference import build_reference
@@ -68,7 +68,6 @@ def assemble_output(
     states = [f.state for f in frames]
     # MuJoCo's joint limits are soft: the simulated fingers pass them by up to ~0.02 rad, which
     # the file format's ranges do not allow
-    lower, upper = np.array([C.HAND_JOINT_RANGES[j] for j in C.HAND_JOINTS]).T
     resets = np.array([f.reset for f in frames], dtype=bool)
     wrenches = np.array([f.compensation for f in frames]).reshape(-1, 6)
     residuals = np.array([f.residual for f in frames]).reshape(-1, 6)
@@ -83,7 +82,7 @@ def assemble_output(
         object=source.object,
         hand_root_pos=np.array([s.hand_root_pos for s in states]),
         hand_root_quat=np.array([s.hand_root_quat for s in states]),
-        hand_joints=np.clip([s.hand_joints for s in states], lower, upper),
+        hand_joints=np.clip([s.hand_joints for s in states], JOINT_LOWER, JOINT_UPPER),
         obj_pos=np.array([s.obj_pos for s in states]),
         obj_quat=np.array([s.obj_quat for s in states]),
         camera_K=source.camera_K,
