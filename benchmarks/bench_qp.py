@@ -13,22 +13,46 @@ contact, so 20·K edge forces). Columns:
 - max err: the largest deviation, over problems, of hoic's residual wrench [f_res; √w_τ τ_res]
   from a tight Clarabel solve of the exact primal (N).
 
+A second table sets the paper model beside the grounded one (`PhysicsModel.GROUNDED`, each
+contact's normal total bounded by its normal force) on the same problems, for K = 5, 10, 15, 30
+contacts of `random_grasp_problem`, with normal forces of two kinds:
+
+- consistent: contact forces as a simulator could give them (30 % of the edges of each contact
+  pushing, normal totals drawn from an exponential law of mean 2 m g/K, a tenth at 0), the target
+  wrench theirs, plus in half of the problems a compensation wrench of 30 % of it;
+- random: normal forces unrelated to the motion (exponential, mean total 2 ‖f*‖, a tenth at 0).
+
+Columns: µs per call through `DualSolver.solve` (as above), µs per call of the compiled kernels
+run in a compiled loop (what the environment pays, without Python), their ratios, the mean
+iterations and the share of the contacts at their bound.
+
     python benchmarks/bench_qp.py [--problems 100] [--primal-problems 10] [--json OUT]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 import warnings
 
+import numba
 import numpy as np
 
+from hoic.physics.contacts import Contacts
+from hoic.physics.dual_active_set import assemble_and_solve
+from hoic.physics.grounded import assemble_and_solve_grounded
 from hoic.physics.qp import Backend, DualSolver, assemble_problem
-from hoic.physics.surface_contact import SurfaceContactConfig, random_grasp_problem
+from hoic.physics.surface_contact import (
+    PhysicsModel,
+    SurfaceContactConfig,
+    TargetWrench,
+    random_grasp_problem,
+)
 
 CONTACT_COUNTS = (4, 10, 20, 30)
+GROUNDED_CONTACT_COUNTS = (5, 10, 15, 30)
 
 
 def _fastest_us(solver: DualSolver, contacts, target, config, repeats: int = 5) -> float:
@@ -39,6 +63,191 @@ def _fastest_us(solver: DualSolver, contacts, target, config, repeats: int = 5) 
         solver.solve(contacts, target, config)
         times.append(time.perf_counter() - tic)
     return float(min(times) * 1e6)
+
+
+@numba.njit(cache=True)
+def _compiled_loop(
+    pos,
+    normal,
+    tangent1,
+    tangent2,
+    v_rel,
+    omega_rel,
+    normal_force,
+    force,
+    torque,
+    com,
+    params,
+    grounded,
+    repeats,
+):
+    """Seconds per call of the compiled kernel, `repeats` calls in a compiled loop (fastest of
+    5 such loops)."""
+    rows = pos.shape[0] * int(params[2]) * 4
+    columns, lower = np.zeros((6, rows)), np.zeros(rows)
+    points, wrench, multipliers = np.zeros((rows // 4, 3)), np.zeros(6), np.zeros(rows)
+    best = np.inf
+    for _ in range(5):
+        with numba.objmode(tic="float64"):
+            tic = time.perf_counter()
+        for _ in range(repeats):
+            if grounded:
+                assemble_and_solve_grounded(
+                    pos,
+                    normal,
+                    tangent1,
+                    tangent2,
+                    v_rel,
+                    omega_rel,
+                    True,
+                    normal_force,
+                    force,
+                    torque,
+                    com,
+                    params,
+                    columns,
+                    lower,
+                    points,
+                    wrench,
+                    multipliers,
+                    True,
+                )
+            else:
+                assemble_and_solve(
+                    pos,
+                    normal,
+                    tangent1,
+                    tangent2,
+                    v_rel,
+                    omega_rel,
+                    True,
+                    force,
+                    torque,
+                    com,
+                    params,
+                    columns,
+                    lower,
+                    points,
+                    wrench,
+                    multipliers,
+                    True,
+                )
+        with numba.objmode(toc="float64"):
+            toc = time.perf_counter()
+        best = min(best, (toc - tic) / repeats)
+    return best
+
+
+def _compiled_us(contacts: Contacts, target: TargetWrench, params, grounded: bool) -> float:
+    """µs per call of the compiled kernel inside compiled code (no Python between calls)."""
+    seconds = _compiled_loop(
+        contacts.pos_w,
+        contacts.normal_w,
+        contacts.tangent1_w,
+        contacts.tangent2_w,
+        contacts.v_rel_w,
+        contacts.omega_rel_w,
+        contacts.normal_force,
+        target.force_w,
+        target.torque_w,
+        target.com_w,
+        params,
+        grounded,
+        20,
+    )
+    return float(seconds * 1e6)
+
+
+def _random_forces(rng, contacts: Contacts, target: TargetWrench):
+    """Normal forces unrelated to the motion: exponential, mean total 2 ‖f*‖, 10 % at 0."""
+    k = contacts.count
+    scale = 2.0 * float(np.linalg.norm(target.force_w)) / k
+    return rng.exponential(scale, size=k) * (rng.random(k) > 0.1), target
+
+
+def _consistent_forces(rng, contacts: Contacts, target: TargetWrench, config):
+    """Edge forces a simulator could give (see the module docstring), their normal totals and
+    the target wrench they (with compensation in half of the problems) produce."""
+    g, _, _ = assemble_problem(contacts, target, config)
+    k = contacts.count
+    lam = (rng.exponential(size=g.shape[1]) * (rng.random(g.shape[1]) < 0.3)).reshape(k, -1)
+    sums = lam.sum(axis=1)
+    normal = rng.exponential(2.0 * target.mass * 9.81 / k, size=k) * (rng.random(k) > 0.1)
+    normal = np.where(sums > 0.0, normal, 0.0)
+    lam *= (normal * np.sqrt(1.0 + config.friction**2) / np.maximum(sums, 1e-300))[:, None]
+    wrench = g @ lam.ravel()
+    if rng.random() < 0.5:
+        wrench += rng.normal(size=6) * 0.3 * np.abs(wrench).max()
+    scale = np.sqrt(config.torque_weight)
+    moved = TargetWrench(wrench[:3].copy(), wrench[3:] / scale, target.com_w, target.mass)
+    return normal, moved
+
+
+def _grounded_rows(args, rng) -> list[dict]:
+    """The paper and the grounded model on the same problems (see the module docstring)."""
+    paper = SurfaceContactConfig()
+    grounded = dataclasses.replace(paper, bound=PhysicsModel.GROUNDED)
+    solver = DualSolver()
+    params = solver.params(paper)
+    rows = []
+    print(
+        f"{'K':>3}{'forces':>12}{'paper µs':>10}{'grounded µs':>13}{'×':>6}"
+        f"{'compiled paper':>16}{'compiled grounded':>19}{'×':>6}{'iterations':>13}"
+        f"{'at bound':>10}"
+    )
+    for k in GROUNDED_CONTACT_COUNTS:
+        for kind in ("consistent", "random"):
+            api, compiled, iterations, bound = [], [], [], []
+            for _ in range(args.problems):
+                contacts, target = random_grasp_problem(rng, k)
+                if kind == "random":
+                    force, target = _random_forces(rng, contacts, target)
+                else:
+                    force, target = _consistent_forces(rng, contacts, target, paper)
+                contacts = dataclasses.replace(contacts, normal_force=force)
+                api.append(
+                    (
+                        _fastest_us(solver, contacts, target, paper),
+                        _fastest_us(solver, contacts, target, grounded),
+                    )
+                )
+                compiled.append(
+                    (
+                        _compiled_us(contacts, target, params, False),
+                        _compiled_us(contacts, target, params, True),
+                    )
+                )
+                a = solver.solve(contacts, target, paper)
+                b = solver.solve(contacts, target, grounded)
+                iterations.append((a.iterations, b.iterations))
+                normal = np.repeat(contacts.normal_w, paper.points_per_contact, axis=0)
+                totals = np.einsum("pj,pj->p", b.forces_w, normal)
+                totals = totals.reshape(k, -1).sum(axis=1) if totals.size else np.zeros(k)
+                bound.append(float(np.mean((totals >= force * (1 - 1e-9)) & (force > 0))))
+            api_us, compiled_us = np.median(api, axis=0), np.median(compiled, axis=0)
+            mean_iterations = np.mean(iterations, axis=0)
+            row = {
+                "K": k,
+                "forces": kind,
+                "paper_us": float(api_us[0]),
+                "grounded_us": float(api_us[1]),
+                "ratio": float(api_us[1] / api_us[0]),
+                "compiled_paper_us": float(compiled_us[0]),
+                "compiled_grounded_us": float(compiled_us[1]),
+                "compiled_ratio": float(compiled_us[1] / compiled_us[0]),
+                "paper_iterations": float(mean_iterations[0]),
+                "grounded_iterations": float(mean_iterations[1]),
+                "at_bound": float(np.mean(bound)),
+            }
+            rows.append(row)
+            print(
+                f"{k:>3}{kind:>12}{row['paper_us']:>10.1f}{row['grounded_us']:>13.1f}"
+                f"{row['ratio']:>6.2f}{row['compiled_paper_us']:>16.1f}"
+                f"{row['compiled_grounded_us']:>19.1f}{row['compiled_ratio']:>6.2f}"
+                f"{row['paper_iterations']:>7.1f} /{row['grounded_iterations']:>4.0f}"
+                f"{row['at_bound']:>10.0%}"
+            )
+    return rows
 
 
 def _primal(contacts, target, config, solver: str, ridge: float, **settings):
@@ -123,9 +332,11 @@ def main() -> None:
             f"{row['dual_daqp_us'] / med:>13.1f}{row['primal_daqp_us'] / med:>15.0f}"
             f"{row['clarabel_us'] / med:>12.0f}{err:>10}"
         )
+    print()
+    grounded = _grounded_rows(args, rng)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as file:
-            json.dump({"results": results}, file, indent=2)
+            json.dump({"results": results, "grounded": grounded}, file, indent=2)
 
 
 if __name__ == "__main__":

@@ -321,6 +321,26 @@ def test_curriculum_is_driven_by_the_method(box_env: HOImitationEnv) -> None:
     box_env.reward_config = box_env.config.reward
 
 
+def test_compensation_curriculum_scales_the_wrench(box_ref: Sequence) -> None:
+    curriculum = Curriculum(compensation_start=10, compensation_end=30, compensation_floor=0.2)
+    factors = [curriculum.compensation_factor(i) for i in (0, 10, 20, 30, 1000)]
+    assert factors == pytest.approx([1.0, 1.0, 0.6, 0.2, 0.2])
+    assert Curriculum().compensation_factor(10**6) == 1.0  # off by default
+    env = HOImitationEnv("box", [box_ref], EnvConfig(curriculum=curriculum))
+    action = np.zeros(32)
+    action[26:] = 1.0
+    for iteration, factor in ((0, 1.0), (20, 0.6), (40, 0.2)):
+        env.set_curriculum_iteration(iteration)
+        env.reset(options={"sequence": 0, "frame": 0})
+        *_, info = env.step(action)
+        assert info["compensation_factor"] == pytest.approx(factor)
+        scales = factor * np.array([2.5] * 3 + [0.125] * 3)
+        np.testing.assert_allclose(env.compensation_wrench, scales)
+    for bad in ({"compensation_floor": 1.5}, {"compensation_start": -1}):
+        with pytest.raises(ConfigError, match=r"Curriculum\.compensation"):
+            Curriculum(**bad)
+
+
 def test_compiled_step_matches_the_physics_and_reward_modules(box_env: HOImitationEnv) -> None:
     """The fused post-step against the public contact reader, QP solver, reward and
     termination functions on the same state."""

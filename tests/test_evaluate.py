@@ -17,7 +17,8 @@ from hoic.data import Sequence, load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import SequenceError
 from hoic.evaluate.metrics import METRIC_KEYS, MetricsConfig
-from hoic.evaluate.runner import EvaluationConfig, compensation_share, evaluate_refinement
+from hoic.evaluate.runner import EvaluationConfig, evaluate_refinement
+from hoic.evaluate.support import compensation_share
 from hoic.policy import Policy
 from hoic.refine import refine_sequence
 
@@ -55,6 +56,10 @@ def test_every_metric_for_every_column(
     assert report["metrics"]["comp_share"]["pd_only"] == 0.0
     assert report["metrics"]["comp_share"]["hoic"] > 0.0
     assert report["metrics"]["comp_share"]["input"] is None
+    # who carries the object: only the simulated columns have contact forces
+    assert report["metrics"]["contact_support"]["input"] is None
+    for column in ("pd_only", "hoic"):
+        assert 0.0 <= report["metrics"]["contact_support"][column] <= 1.0
     markdown = (tmp_path / "report" / "table.md").read_text()
     assert "| metric | input | smoothing | pd_only | hoic |" in markdown
     assert (tmp_path / "report" / "frames.png").stat().st_size > 10_000

@@ -18,7 +18,7 @@ from hoic.errors import ConfigError, SequenceError
 from hoic.policy import Policy, describe_policy, export_policy
 from hoic.train import PPOConfig, TrainConfig
 from hoic.train.checkpoint import CheckpointError, latest_checkpoint, load_checkpoint
-from hoic.train.inference import CompiledMLP
+from hoic.train.inference import NumpyMLP
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 from hoic.train.ppo import clipped_surrogate, gae
@@ -229,7 +229,7 @@ def test_compiled_policy_forward_matches_pytorch() -> None:
     with torch.no_grad():
         for p in policy.parameters():
             p.add_(0.1 * torch.randn_like(p))
-    compiled = CompiledMLP(policy.mean)
+    compiled = NumpyMLP(policy.mean)
     x = np.random.default_rng(1).normal(0.0, 1.0, (5, 617)).astype(np.float32)
     with torch.no_grad():
         expected = policy(torch.from_numpy(x)).numpy()

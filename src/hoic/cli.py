@@ -226,6 +226,18 @@ def _policy_info(args: argparse.Namespace) -> None:
     print(describe_policy(args.policy))
 
 
+def _experiment_physics(args: argparse.Namespace) -> None:
+    from hoic.experiments.physics import PhysicsExperimentConfig, run_physics_experiment
+
+    config = PhysicsExperimentConfig(
+        object_name=args.object, budget=args.budget, workers=args.workers
+    )
+    variants = tuple(args.variants.split(",")) if args.variants else None
+    kwargs = {"variants": variants} if variants else {}
+    run_physics_experiment(config, args.out, data=args.data, **kwargs)
+    print(f"wrote {args.out / 'report.md'}, {args.out / 'results.json'}, {args.out / 'curves.png'}")
+
+
 def _add_generation_options(parser: argparse.ArgumentParser) -> None:
     """The options shared by `data synth` and `data benchmark`."""
     parser.add_argument("--seed", type=int, default=0, help="seed of the run")
@@ -406,6 +418,23 @@ def _build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", required=True, type=Path, help="output name (no suffix)")
     info = add(policy_commands, "info", _policy_info, "describe an exported policy")
     info.add_argument("policy", type=Path, help="policy .json or .safetensors")
+
+    experiment = commands.add_parser("experiment", help="the paper's experiments and ours")
+    experiment_commands = experiment.add_subparsers(
+        dest="experiment_command", required=True, metavar="EXPERIMENT"
+    )
+    physics = add(
+        experiment_commands,
+        "physics",
+        _experiment_physics,
+        "paper vs grounded physics reward, with and without compensation decay",
+    )
+    physics.add_argument("--object", default="box", help="object (default box)")
+    physics.add_argument("--budget", type=int, default=2_000_000, help="samples per run")
+    physics.add_argument("--workers", type=int, default=2, help="rollout workers (default 2)")
+    physics.add_argument("--data", type=Path, help="kinematic training clips (default: written)")
+    physics.add_argument("--variants", help="comma-separated subset of the four configurations")
+    physics.add_argument("--out", type=Path, default=Path("runs/physics"), help="output folder")
 
     demo = add(commands, "demo", _demo, "run the demonstration on the bundled data")
     demo.add_argument("--out", default="demo-output", help="output folder")

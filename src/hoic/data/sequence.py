@@ -43,14 +43,18 @@ EXTRA_WIDTHS: dict[str, int | None] = {
     "compensation_torque": 3,
     "residual_force": 3,
     "residual_torque": 3,
+    "contact_force": 3,
+    "contact_torque": 3,
     "num_contacts": None,
     "reset": None,
 }
 """Per-frame fields of refined outputs: (T, width), or (T,) where the width is ``None``.
 
 Forces are in N and torques in N·m, world frame, about the object's centre of mass;
-``num_contacts`` counts hand–object contacts; ``reset`` is 1 where the refiner lost the input and
-put the simulation back on it (the frame is then the input's pose), else 0.
+``contact_force``/``contact_torque`` are what the simulated contacts (hand and table) exert on the
+object at the last simulator step of the frame; ``num_contacts`` counts hand–object contacts;
+``reset`` is 1 where the refiner lost the input and put the simulation back on it (the frame is
+then the input's pose), else 0.
 """
 
 CAMERA_FIELDS: tuple[str, ...] = ("camera_K", "camera_T_cw", "image_size")

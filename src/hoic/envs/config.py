@@ -134,10 +134,15 @@ class Curriculum:
     - w_phys(i) = w_phys0 · exp(phys_rate · min(i, horizon)), k_phys likewise from k_phys0;
     - k_pose, k_joint, k_orient(i) = k0 · exp(−hand_rate · min(i, horizon)).
 
+    The compensation curriculum scales the compensation wrench per action unit by a factor that
+    is 1 up to iteration `compensation_start`, falls linearly to `compensation_floor` at
+    `compensation_end` and stays there (no decay while `compensation_end` ≤
+    `compensation_start`, the default). It works with either physics model.
+
     The trainer drives it with `HOImitationEnv.set_curriculum_iteration(i)`.
 
     Attributes:
-        horizon: Iteration after which the values stay constant.
+        horizon: Iteration after which the reward values stay constant.
         phys_rate: Growth rate of the physics weight and sharpness (1/iteration).
         hand_rate: Decay rate of the hand kernels (1/iteration).
         w_phys0: Physics weight at i = 0 (authors' form only).
@@ -145,6 +150,9 @@ class Curriculum:
         k_pose0: Finger-angle kernel at i = 0 (1/rad).
         k_joint0: Hand-point kernel at i = 0 (1/m).
         k_orient0: Orientation kernel at i = 0 (1/rad; the authors' 3 on the half-angle distance).
+        compensation_start: Iteration at which the compensation starts to decay.
+        compensation_end: Iteration at which it reaches the floor.
+        compensation_floor: Final factor on the compensation scales (0–1; 0 removes it).
     """
 
     horizon: int = 3000
@@ -155,9 +163,31 @@ class Curriculum:
     k_pose0: float = 6.0
     k_joint0: float = 12.0
     k_orient0: float = 1.5
+    compensation_start: int = 0
+    compensation_end: int = 0
+    compensation_floor: float = 1.0
 
     def __post_init__(self) -> None:
         _require(self.horizon >= 0, "Curriculum", "horizon", self.horizon, "use ≥ 0")
+        for name in ("compensation_start", "compensation_end"):
+            value = getattr(self, name)
+            _require(value >= 0, "Curriculum", name, value, "use an iteration ≥ 0")
+        floor = self.compensation_floor
+        _require(
+            math.isfinite(floor) and 0.0 <= floor <= 1.0,
+            "Curriculum",
+            "compensation_floor",
+            floor,
+            "use a factor in [0, 1]",
+        )
+
+    def compensation_factor(self, iteration: int) -> float:
+        """The factor (0–1) on the compensation wrench's scales at iteration `iteration`."""
+        start, end = self.compensation_start, self.compensation_end
+        if end <= start or iteration <= start:
+            return 1.0
+        progress = min(1.0, (iteration - start) / (end - start))
+        return 1.0 + progress * (self.compensation_floor - 1.0)
 
     def reward_config(self, base: RewardConfig, iteration: int) -> RewardConfig:
         """Returns `base` with the scheduled values of iteration `iteration` (≥ 0)."""

@@ -23,9 +23,10 @@ from hoic.envs.reference import Reference, build_reference
 from hoic.envs.reward import pack_reward, physics_value, reward_values
 from hoic.envs.termination import TERMINATION_REASONS, pack_termination
 from hoic.errors import AssetError, ConfigError, SequenceError
+from hoic.physics.contact_forces import TOTALS_SIZE
 from hoic.physics.contacts import geom_roles
 from hoic.physics.qp import DualSolver
-from hoic.physics.surface_contact import NUM_EDGES, ContactModel
+from hoic.physics.surface_contact import NUM_EDGES, ContactModel, PhysicsModel
 from hoic.scene.build import Scene, build_scene
 
 logger = logging.getLogger(__name__)
@@ -186,6 +187,7 @@ class HOImitationEnv(gym.Env):
         self._starts = np.cumsum([ref.num_frames - 1 for ref in self.references])
         self._pd_scale = pd_scales(config.action)
         self._wrench_scale = wrench_scales(config.action)
+        self._compensation_factor = 1.0
         self._bodies = np.concatenate([[index.palm_body], index.hand_bodies[1:]]).astype(np.int64)
         self._sites = index.fingertip_sites.astype(np.int64)
         self._obj = int(index.object_body)
@@ -196,11 +198,14 @@ class HOImitationEnv(gym.Env):
         self._qp_wrench = np.zeros(6)
         self._wrench = np.zeros(6)
         self._residual = np.zeros(6)
+        self._contact_totals = np.zeros(TOTALS_SIZE)
         self._velocity_state = np.zeros(6)
         if not config.action.compensation:
             self._physics_mode = kernels.PHYSICS_OFF
         elif config.contact_model is ContactModel.NONE:
             self._physics_mode = kernels.PHYSICS_COMPENSATION
+        elif config.physics.bound is PhysicsModel.GROUNDED:
+            self._physics_mode = kernels.PHYSICS_GROUNDED
         else:
             self._physics_mode = kernels.PHYSICS_QP
         self._termination = pack_termination(config.termination)
@@ -239,6 +244,7 @@ class HOImitationEnv(gym.Env):
             float(model.body_mass[self._obj]),
             np.array(model.body_inertia[self._obj]),
             np.array(model.opt.gravity),
+            bool(model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL),
         )
         self._data_views = (
             data.qpos,
@@ -274,15 +280,24 @@ class HOImitationEnv(gym.Env):
     # ------------------------------------------------------------------ curriculum
 
     def set_curriculum_iteration(self, iteration: int) -> RewardConfig:
-        """Applies the reward curriculum (`EnvConfig.curriculum`) at training iteration
-        `iteration` (≥ 0) and returns the reward constants now in force.
+        """Applies the curriculum (`EnvConfig.curriculum`: reward constants and the compensation
+        wrench's scale) at training iteration `iteration` (≥ 0) and returns the reward
+        constants now in force.
 
         The trainer calls it at the start of every update, on every env (e.g.
         ``vector_env.call("set_curriculum_iteration", i)``); until the first call the base
         `EnvConfig.reward` applies.
         """
-        self.reward_config = self.config.curriculum.reward_config(self.config.reward, iteration)
+        curriculum = self.config.curriculum
+        self.reward_config = curriculum.reward_config(self.config.reward, iteration)
+        self._compensation_factor = curriculum.compensation_factor(iteration)
+        self._wrench_scale = self._compensation_factor * wrench_scales(self.config.action)
         return self.reward_config
+
+    @property
+    def compensation_factor(self) -> float:
+        """The compensation curriculum's factor on the wrench scales now in force (0–1)."""
+        return self._compensation_factor
 
     # ------------------------------------------------------------------ episodes
 
@@ -365,12 +380,19 @@ class HOImitationEnv(gym.Env):
         compensation, where no physics reward is computed)."""
         return self._residual.copy()
 
+    @property
+    def contact_wrench(self) -> FloatArray:
+        """The simulated contacts' total force (N) and torque (N·m) on the object at the last
+        substep (hand and table), world frame, about the centre of mass (6,)."""
+        return self._contact_totals[:6].copy()
+
     def _begin(self, ref: Reference, k: int, s: int) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Puts hand and object on frame `s` of `ref` and observes."""
         self._ref = ref
         self._sequence, self._t, self._done = k, s, False
         self._wrench[:] = 0.0
         self._residual[:] = 0.0
+        self._contact_totals[:] = 0.0
         model, data, index = self.scene.model, self.scene.data, self.scene.index
         # mj_resetData's effect on everything stepping reads, without clearing its whole arena
         mujoco.mj_setState(model, data, self._reset_state, _RESET_STATE)
@@ -411,7 +433,8 @@ class HOImitationEnv(gym.Env):
 
     def _post_step(self, stages: int = kernels.ALL_STAGES) -> int:
         """Runs `kernels.post_step` on the current state against reference frame `_t`."""
-        contact = self.scene.data.contact
+        data = self.scene.data
+        contact = data.contact
         ref = self._ref
         columns, lower, points, multipliers = self._solver.workspace(0)
         return kernels.post_step(
@@ -423,6 +446,10 @@ class HOImitationEnv(gym.Env):
             contact.frame,
             contact.pos,
             contact.dist,
+            contact.efc_address,
+            contact.dim,
+            contact.friction,
+            data.efc_force,
             *self._model_views,
             ref.hand_qpos,
             ref.hand_qvel,
@@ -442,6 +469,7 @@ class HOImitationEnv(gym.Env):
             self._physics_mode,
             self._wrench,
             self._residual,
+            self._contact_totals,
             self._qp_params,
             columns,
             lower,
@@ -562,6 +590,7 @@ class HOImitationEnv(gym.Env):
             for name in _NO_RESIDUAL:
                 del info[name]
         info["num_contacts"] = int(info["num_contacts"])
+        info["compensation_factor"] = self._compensation_factor
         truncated = reason is None and t >= ref.num_frames - 1
         info.update(sim_failure=None, termination=reason, sim_failures=dict(self.sim_failures))
         self._done = reason is not None or truncated

@@ -17,8 +17,15 @@ import numpy as np
 
 from hoic.envs.reward import REWARD_TERMS, physics_value, reward_values
 from hoic.envs.termination import first_exceeded
+from hoic.physics.contact_forces import (
+    OTHER_FORCE,
+    OTHER_TORQUE,
+    TOTAL_FORCE,
+    object_contact_forces,
+)
 from hoic.physics.contacts import read_contacts
 from hoic.physics.dual_active_set import EXIT_OK, assemble_and_solve
+from hoic.physics.grounded import assemble_and_solve_grounded
 from hoic.physics.surface_contact import NUM_EDGES
 
 NUM_POINTS = 21
@@ -49,23 +56,30 @@ RECORD_NAMES = (
     "num_contacts",
     "qp_code",
     "termination_code",
+    "comp_share",
+    "contact_support",
 )
 """Layout of `post_step`'s record: the errors, the reward terms, ‖f_res‖ (N), ‖τ_res‖ (N·m),
 ‖f_res‖ + w_torque ‖τ_res‖ (N), the hand–object contact count, the residual's origin (index
-of `QP_OUTCOMES`) and the termination (index of `termination.TERMINATION_REASONS`, −1: none)."""
+of `QP_OUTCOMES`), the termination (index of `termination.TERMINATION_REASONS`, −1: none), the
+compensation share ‖f_c‖/(m‖g‖) and the contact support (`contact_support`)."""
 RECORD_SIZE = len(RECORD_NAMES)
 TERMS_AT = NUM_ERRORS
 """Offset of the reward terms in the record (the errors come first)."""
 RESIDUAL_AT = NUM_ERRORS + len(REWARD_TERMS)
 """Offset of ‖f_res‖ in the record."""
+SHARES_AT = RESIDUAL_AT + 6
+"""Offset of the compensation share in the record (the contact support follows)."""
 
 QP_OUTCOMES = ("optimal", "no_contacts", "no_model", "invalid_input", "failed")
 """How the residual was obtained (`hoic.physics.qp.SolverStatus` values)."""
 QP_OPTIMAL, QP_NO_CONTACTS, QP_NO_MODEL, QP_INVALID, QP_FAILED = range(5)
 
-PHYSICS_OFF, PHYSICS_QP, PHYSICS_COMPENSATION = 0, 1, 2
-"""`post_step` physics modes: no compensation (r_phys = 1), the contact-model QP, and no contact
-model (the residual is the whole compensation wrench)."""
+PHYSICS_OFF, PHYSICS_QP, PHYSICS_COMPENSATION, PHYSICS_GROUNDED = 0, 1, 2, 3
+"""`post_step` physics modes: no compensation (r_phys = 1), the contact-model QP (the paper's),
+no contact model (the residual is the whole compensation wrench), and the grounded QP (each hand
+contact bounded by its simulated normal force; the other contacts' simulated wrench, the
+table's, taken as it is)."""
 
 STEP_OK, STEP_NAN, STEP_WARNING, STEP_DAQP, STEP_GROW = range(5)
 """`post_step` results: done; the state is not finite; MuJoCo warned; the compiled QP solver
@@ -375,6 +389,22 @@ def apply_action(
 
 
 @numba.njit(cache=True, nogil=True)
+def contact_support(
+    contact_totals: np.ndarray, required_force: np.ndarray
+) -> float:  # pragma: no cover
+    """The share (0–1) of the object's required force m(a − g) that the simulated contacts
+    supply along it: clip(f_contacts · f* / ‖f*‖², 0, 1); 1 when nothing is required."""
+    dot = 0.0
+    square = 0.0
+    for j in range(3):
+        dot += contact_totals[TOTAL_FORCE + j] * required_force[j]
+        square += required_force[j] * required_force[j]
+    if square == 0.0:
+        return 1.0
+    return min(1.0, max(0.0, dot / square))
+
+
+@numba.njit(cache=True, nogil=True)
 def _norm3(v: np.ndarray, at: int) -> float:  # pragma: no cover
     return math.sqrt(v[at] * v[at] + v[at + 1] * v[at + 1] + v[at + 2] * v[at + 2])
 
@@ -400,6 +430,10 @@ def post_step(
     con_frame: np.ndarray,
     con_pos: np.ndarray,
     con_dist: np.ndarray,
+    con_efc_address: np.ndarray,
+    con_dim: np.ndarray,
+    con_friction: np.ndarray,
+    efc_force: np.ndarray,
     roles: np.ndarray,
     geom_bodyid: np.ndarray,
     body_rootid: np.ndarray,
@@ -410,6 +444,7 @@ def post_step(
     mass: float,
     principal: np.ndarray,
     gravity: np.ndarray,
+    pyramidal: bool,
     ref_qpos: np.ndarray,
     ref_qvel: np.ndarray,
     ref_root_pos: np.ndarray,
@@ -428,6 +463,7 @@ def post_step(
     physics_mode: int,
     wrench: np.ndarray,
     residual: np.ndarray,
+    contact_totals: np.ndarray,
     qp_params: np.ndarray,
     columns: np.ndarray,
     lower: np.ndarray,
@@ -442,9 +478,11 @@ def post_step(
 
     Expects MuJoCo's state after `mj_step` and `mj_kinematics` (contacts and ``cvel`` of the last
     substep, poses of the new state). Writes `obs` (float32, `hoic.envs.observation`) and
-    `record` (`RECORD_NAMES`) and `residual` (the residual force and torque about the centre of
-    mass, world frame, (6,)), and moves `velocity_state` (the object's centre-of-mass velocity
-    and world angular velocity at the previous step, (6,)) on to this step.
+    `record` (`RECORD_NAMES`), `residual` (the residual force and torque about the centre of
+    mass, world frame, (6,)) and `contact_totals` (the simulated contact forces on the object,
+    `hoic.physics.contact_forces.TOTALS_SIZE`), and moves `velocity_state` (the object's
+    centre-of-mass velocity and world angular velocity at the previous step, (6,)) on to this
+    step.
 
     Args:
         stages: Run stages 1..stages only (`ALL_STAGES` in the env; fewer to time them).
@@ -474,8 +512,24 @@ def post_step(
         physics_mode == PHYSICS_QP,
     )
     count = dist.shape[0]
-    if physics_mode == PHYSICS_QP and count * int(qp_params[2]) * NUM_EDGES > lower.shape[0]:
+    solves = physics_mode in (PHYSICS_QP, PHYSICS_GROUNDED)
+    if solves and count * int(qp_params[2]) * NUM_EDGES > lower.shape[0]:
         return STEP_GROW
+    hand_normal = np.empty(count)
+    object_contact_forces(
+        con_geom,
+        con_frame,
+        con_pos,
+        con_efc_address,
+        con_dim,
+        con_friction,
+        efc_force,
+        roles,
+        pyramidal,
+        xipos[obj_body],
+        hand_normal,
+        contact_totals,
+    )
     record[RESIDUAL_AT + 3] = count
     if stages < 2:
         return STEP_OK
@@ -491,40 +545,35 @@ def post_step(
     velocity_state[3:] = omega
     residual[:] = 0.0
     outcome = QP_NO_MODEL
+    force, torque = target_wrench(mass, principal, ximat[obj_body], acc, mean_omega, alpha, gravity)
+    record[SHARES_AT] = _norm3(wrench, 0) / (mass * _norm3(gravity, 0))
+    record[SHARES_AT + 1] = contact_support(contact_totals, force)
     if physics_mode != PHYSICS_OFF:
-        force, torque = target_wrench(
-            mass, principal, ximat[obj_body], acc, mean_omega, alpha, gravity
-        )
         if physics_mode == PHYSICS_COMPENSATION:
             residual[:] = wrench
         else:
-            num, code, _, _, _, _, _, solved = assemble_and_solve(
-                pos,
-                normal,
-                t1,
-                t2,
-                v_rel,
-                w_rel,
-                True,
-                force,
-                torque,
-                xipos[obj_body],
-                qp_params,
-                columns,
-                lower,
-                points,
-                qp_wrench,
-                multipliers,
-                True,
-            )
+            com = xipos[obj_body]
+            if physics_mode == PHYSICS_GROUNDED:
+                for j in range(3):  # what the table supplies is real: explain the rest
+                    force[j] -= contact_totals[OTHER_FORCE + j]
+                    torque[j] -= contact_totals[OTHER_TORQUE + j]
+                num, code, _, _, _, _, _, solved = assemble_and_solve_grounded(
+                    pos, normal, t1, t2, v_rel, w_rel, True, hand_normal, force, torque, com,
+                    qp_params, columns, lower, points, qp_wrench, multipliers, True,
+                )  # fmt: skip
+            else:
+                num, code, _, _, _, _, _, solved = assemble_and_solve(
+                    pos, normal, t1, t2, v_rel, w_rel, True, force, torque, com,
+                    qp_params, columns, lower, points, qp_wrench, multipliers, True,
+                )  # fmt: skip
             if num > 0 and code == EXIT_OK:
                 residual[:] = solved
                 outcome = QP_OPTIMAL
-            else:  # unexplained: the whole required wrench (until DAQP solves it)
+            else:  # unexplained: the whole required wrench (until DAQP solves the paper's)
                 residual[:3] = force
                 residual[3:] = torque
                 if num > 0:
-                    result = STEP_DAQP
+                    result = STEP_DAQP if physics_mode == PHYSICS_QP else STEP_OK
                     outcome = QP_FAILED
                 else:
                     outcome = QP_NO_CONTACTS if num == 0 else QP_INVALID

@@ -87,7 +87,7 @@ class MetricTable:
     """Metric values by method. Build it with `MetricTable.from_results`.
 
     Attributes:
-        columns: The methods present, in `COLUMNS` order.
+        columns: The methods present, in `COLUMNS` order (or the order given).
         rows: The metrics shown, in `METRICS` order: every required one, and the optional ones
             that some column reports.
         values: ``values[metric][column]``: the value, NaN where missing.
@@ -98,21 +98,26 @@ class MetricTable:
     values: Mapping[str, Mapping[str, float]]
 
     @classmethod
-    def from_results(cls, results: Mapping[str, Mapping[str, float | None]]) -> MetricTable:
+    def from_results(
+        cls,
+        results: Mapping[str, Mapping[str, float | None]],
+        order: tuple[str, ...] = COLUMNS,
+    ) -> MetricTable:
         """Collects per-method results into a table.
 
         Args:
-            results: For each method (a name of `COLUMNS`), its metrics by key (`METRICS`), e.g.
+            results: For each method (a name of `order`), its metrics by key (`METRICS`), e.g.
                 what the evaluation computed for that method's output; ``None`` or NaN for a
                 value that could not be computed. Keys a method lacks are missing.
+            order: The known methods, in column order (`COLUMNS`; an experiment's variants).
 
         Raises:
             ConfigError: A method or metric name is unknown, or a value is not a number.
         """
         for column, metrics in results.items():
-            if column not in COLUMNS:
+            if column not in order:
                 raise ConfigError(
-                    f"report column = {column!r} is unknown; use one of {', '.join(COLUMNS)}"
+                    f"report column = {column!r} is unknown; use one of {', '.join(order)}"
                 )
             for key, value in metrics.items():
                 if key not in _BY_KEY:
@@ -125,7 +130,7 @@ class MetricTable:
                         f"report value {column}.{key} = {value!r} is not a number; give a float "
                         "(None or NaN where it is missing)"
                     )
-        columns = tuple(c for c in COLUMNS if c in results)
+        columns = tuple(c for c in order if c in results)
         reported = {key for metrics in results.values() for key in metrics}
         rows = tuple(m for m in METRICS if not m.optional or m.key in reported)
         values = {m.key: {c: _as_float(results[c].get(m.key)) for c in columns} for m in rows}

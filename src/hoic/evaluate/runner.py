@@ -23,6 +23,8 @@ from hoic.evaluate.metrics import (
     ground_truth_of,
 )
 from hoic.evaluate.report import MetricTable, plot_frames, write_csv, write_json, write_markdown
+from hoic.evaluate.support import contact_support_curve, force_bookkeeping
+from hoic.scene import Scene, build_scene
 
 logger = logging.getLogger(__name__)
 
@@ -76,24 +78,8 @@ def _check_pair(source: Sequence, refined: Sequence) -> None:
             )
 
 
-def compensation_share(sequence: Sequence, mass: float, gravity: float) -> float:
-    """Mean ‖f_c‖/(m‖g‖) over frames of a refined sequence (NaN without compensation data)."""
-    force = sequence.extras.get("compensation_force")
-    if force is None:
-        return float("nan")
-    return float(np.linalg.norm(force, axis=1).mean() / (mass * gravity))
-
-
-def _object_weight(object_name: str) -> tuple[float, float]:
-    from hoic.scene import build_scene
-
-    scene = build_scene(object_name)
-    model = scene.model
-    return float(model.body_mass[scene.index.object_body]), float(np.linalg.norm(model.opt.gravity))
-
-
 def _per_frame_curves(
-    evaluations: dict[str, SequenceEvaluation], sequences: dict[str, Sequence]
+    evaluations: dict[str, SequenceEvaluation], sequences: dict[str, Sequence], scene: Scene
 ) -> dict[str, dict[str, NDArray[np.float64]]]:
     curves: dict[str, dict[str, NDArray[np.float64]]] = {
         "fingertip error (mm)": {},
@@ -116,6 +102,8 @@ def _per_frame_curves(
     }
     if compensation:
         curves["compensation force ‖f_c‖ (N)"] = compensation
+    support = {column: contact_support_curve(s, scene) for column, s in sequences.items()}
+    curves["contact support (0–1)"] = {c: v for c, v in support.items() if v is not None}
     return {name: values for name, values in curves.items() if values}
 
 
@@ -158,17 +146,17 @@ def evaluate_refinement(
     for column, sequence in sequences.items():
         logger.info("evaluating %s", column)
         evaluations[column] = evaluate_sequence(sequence, truth, config.metrics)
-    mass, gravity = _object_weight(source.object)
+    scene = build_scene(source.object)
     results = {column: dict(e.summary) for column, e in evaluations.items()}
     for column, sequence in sequences.items():  # NaN for the kinematic columns
-        results[column]["comp_share"] = compensation_share(sequence, mass, gravity)
+        results[column].update(force_bookkeeping(sequence, scene))
     table = MetricTable.from_results(results)
     files = [
         write_markdown(table, out / "table.md"),
         write_csv(table, out / "table.csv"),
         write_json(table, out / "metrics.json"),
         plot_frames(
-            _per_frame_curves(evaluations, sequences),
+            _per_frame_curves(evaluations, sequences, scene),
             source.fps,
             out / "frames.png",
             title=f"{source.object}: per-frame metrics",

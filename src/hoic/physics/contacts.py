@@ -48,6 +48,9 @@ class Contacts:
         omega_rel_w: Angular velocity of the object minus that of the hand body (K, 3), rad/s,
             or None when unknown (read as zeros). With it, the relative velocity at a point
             p near a contact is ``v_rel_w + omega_rel_w × (p − pos_w)``.
+        normal_force: The simulator's normal force at each contact (K,), N, ≥ 0 (the normal
+            component of MuJoCo's `mj_contactForce`), or None when not read. The grounded
+            physics model (`PhysicsModel.GROUNDED`) needs it.
     """
 
     pos_w: FloatArray
@@ -59,6 +62,7 @@ class Contacts:
     object_geom: IntArray
     v_rel_w: FloatArray
     omega_rel_w: FloatArray | None = None
+    normal_force: FloatArray | None = None
 
     @property
     def count(self) -> int:
@@ -67,10 +71,10 @@ class Contacts:
 
     @classmethod
     def empty(cls) -> Contacts:
-        """Returns a set of zero contacts."""
+        """Returns a set of zero contacts (with an empty `normal_force`)."""
         vec = np.zeros((0, 3))
         ids = np.zeros(0, dtype=np.int64)
-        return cls(vec, vec, vec, vec, np.zeros(0), ids, ids, vec, vec)
+        return cls(vec, vec, vec, vec, np.zeros(0), ids, ids, vec, vec, np.zeros(0))
 
 
 def geom_roles(scene: Scene) -> IntArray:
@@ -177,7 +181,7 @@ def hand_object_contacts(
     """Returns the current hand–object contacts of a scene.
 
     Contacts between the hand and anything else (the table, itself) and between the object and
-    the table are left out.
+    the table are left out. `Contacts.normal_force` is not read (None; empty without contacts).
 
     Args:
         scene: A scene after `mj_forward` or `mj_step`.
@@ -209,10 +213,14 @@ def hand_object_contacts(
 
 
 def concatenate_contacts(parts: Sequence[Contacts]) -> Contacts:
-    """Returns all contacts of several sets in one (e.g. the substeps of a policy step)."""
+    """Returns all contacts of several sets in one (e.g. the substeps of a policy step).
+
+    `normal_force` is kept when every non-empty set has it, and None otherwise.
+    """
     parts = [p for p in parts if p.count]
     if not parts:
         return Contacts.empty()
+    forces = [p.normal_force for p in parts]
     return Contacts(
         pos_w=np.concatenate([p.pos_w for p in parts]),
         normal_w=np.concatenate([p.normal_w for p in parts]),
@@ -223,6 +231,7 @@ def concatenate_contacts(parts: Sequence[Contacts]) -> Contacts:
         object_geom=np.concatenate([p.object_geom for p in parts]),
         v_rel_w=np.concatenate([p.v_rel_w for p in parts]),
         omega_rel_w=np.concatenate([_omega(p) for p in parts]),
+        normal_force=None if any(f is None for f in forces) else np.concatenate(forces),
     )
 
 
@@ -240,7 +249,8 @@ class Aggregation(enum.Enum):
         ALL: Every substep's contacts together (about substeps × more).
         MEAN_PER_GEOM: One contact per hand geom, averaged over its contacts in all substeps
             (the authors' choice): mean position, distance and velocities, normalised mean
-            normal, tangents rebuilt from it.
+            normal, tangents rebuilt from it; its normal force is the geom's total over its
+            contacts, averaged over the substeps.
     """
 
     LAST = "last"
@@ -287,6 +297,9 @@ def aggregate_contacts(parts: Sequence[Contacts], mode: Aggregation) -> Contacts
     first = np.array([np.flatnonzero(group == g)[0] for g in range(geoms.size)])
     normal = np.where(length > 1e-9, normal / np.maximum(length, 1e-300), every.normal_w[first])
     tangent1, tangent2 = tangent_frame(normal)
+    force = None
+    if every.normal_force is not None:
+        force = np.bincount(group, every.normal_force, minlength=geoms.size) / len(parts)
     return Contacts(
         pos_w=mean(every.pos_w),
         normal_w=normal,
@@ -297,4 +310,5 @@ def aggregate_contacts(parts: Sequence[Contacts], mode: Aggregation) -> Contacts
         object_geom=every.object_geom[first],
         v_rel_w=mean(every.v_rel_w),
         omega_rel_w=mean(_omega(every)),
+        normal_force=force,
     )

@@ -23,6 +23,11 @@ Two exact solvers of the dual, both dual active-set methods, share one numba ass
 Both are checked against a primal interior-point reference in the tests; see docs/physics.md for
 the measured costs. The assembly lives in `hoic.physics.dual_problem`, the compiled solver in
 `hoic.physics.dual_active_set`; this module is their public face.
+
+The grounded model (`PhysicsModel.GROUNDED`: each contact's normal total bounded by its actual
+normal force) is solved by the compiled primal active-set method of `hoic.physics.grounded`,
+whatever the backend: DAQP did not solve it robustly (its proximal iterations on the singular
+Hessians of the primal and of the (y, ν) dual left errors of up to 4e-6 and 2e-4 N, or failed).
 """
 
 from __future__ import annotations
@@ -39,9 +44,11 @@ from numpy.typing import ArrayLike, NDArray
 from hoic.physics.contacts import Contacts
 from hoic.physics.dual_active_set import EXIT_OK, assemble_and_solve
 from hoic.physics.dual_problem import DEFAULT_CONFIG, assemble_problem, pack_params, primal_solution
+from hoic.physics.grounded import assemble_and_solve_grounded
 from hoic.physics.surface_contact import (
     NUM_EDGES,
     ContactModel,
+    PhysicsModel,
     SurfaceContactConfig,
     TargetWrench,
 )
@@ -72,6 +79,9 @@ class Backend(enum.Enum):
     Attributes:
         NUMBA: hoic's compiled dual active-set method (DAQP as the fallback).
         DAQP: The DAQP library.
+
+    Both solve the paper model; the grounded model is always solved by
+    `hoic.physics.grounded`'s compiled method (no fallback).
     """
 
     NUMBA = "numba"
@@ -83,7 +93,8 @@ class SolverStatus(enum.Enum):
 
     Attributes:
         OPTIMAL: The QP was solved; the residual is the exact optimum.
-        NO_CONTACTS: There were no contacts: the residual is the target wrench.
+        NO_CONTACTS: There were no contacts (grounded model: none with a normal force > 0): the
+            residual is the target wrench.
         NO_MODEL: `ContactModel.NONE`: the residual is the compensation wrench (or the target
             wrench when none was given).
         INVALID_INPUT: A non-finite input: the residual is the target wrench as given.
@@ -172,8 +183,9 @@ class DualSolver:
         """Returns the buffers of the compiled assembly and solve, grown to hold `rows` dual
         constraints: (columns (6, C), lower (C,), points (C/4, 3), multipliers (C,)).
 
-        For callers that run `assemble_and_solve` inside their own compiled code; a later call
-        with more rows may replace the buffers.
+        For callers that run `assemble_and_solve` (or `assemble_and_solve_grounded`, which
+        uses the same buffers) inside their own compiled code; a later call with more rows may
+        replace the buffers.
         """
         if rows > self._capacity:
             self._allocate(1 << (rows - 1).bit_length())
@@ -182,7 +194,7 @@ class DualSolver:
     def solve_assembled(
         self, wrench: FloatArray, rows: int, params: FloatArray
     ) -> tuple[int, FloatArray, FloatArray, float, FloatArray] | None:
-        """Solves the dual already assembled in the `workspace` buffers with DAQP.
+        """Solves the paper model's dual already assembled in the `workspace` buffers with DAQP.
 
         Args:
             wrench: The scaled target wrench (6,) of the assembly.
@@ -209,11 +221,16 @@ class DualSolver:
         with a non-finite input or a failed solve the target wrench too (see `status`).
 
         Args:
-            contacts: The hand–object contacts.
+            contacts: The hand–object contacts; `PhysicsModel.GROUNDED` needs their
+                `normal_force`.
             target: The wrench the object's motion requires.
             config: The contact model; `SurfaceContactConfig()` if None.
             compensation_force: For `ContactModel.NONE` only: the compensation force (3,), N.
             compensation_torque: For `ContactModel.NONE` only: the compensation torque (3,), N·m.
+
+        Raises:
+            ValueError: `config.bound` is `PhysicsModel.GROUNDED` and `contacts.normal_force` is
+                None or not one value per contact.
         """
         config = config or DEFAULT_CONFIG
         force, torque = target.force_w, target.torque_w
@@ -227,7 +244,7 @@ class DualSolver:
         self.workspace(contacts.count * int(params[2]) * NUM_EDGES)
         omega = contacts.omega_rel_w
         wrench = np.empty(6)
-        num, code, iterations, _, lam, forces, objective, residual = assemble_and_solve(
+        arguments = (
             contacts.pos_w,
             contacts.normal_w,
             contacts.tangent1_w,
@@ -235,6 +252,8 @@ class DualSolver:
             contacts.v_rel_w,
             contacts.v_rel_w if omega is None else omega,
             omega is not None,
+        )
+        target_arguments = (
             np.asarray(force, dtype=np.float64),
             np.asarray(torque, dtype=np.float64),
             np.asarray(target.com_w, dtype=np.float64),
@@ -244,13 +263,26 @@ class DualSolver:
             self._points,
             wrench,
             self._multipliers,
-            self.backend is Backend.NUMBA,
         )
+        grounded = config.bound is PhysicsModel.GROUNDED
+        if grounded:
+            num, code, iterations, _, lam, forces, objective, residual = (
+                assemble_and_solve_grounded(
+                    *arguments, _normal_force(contacts), *target_arguments, True
+                )
+            )
+        else:
+            num, code, iterations, _, lam, forces, objective, residual = assemble_and_solve(
+                *arguments, *target_arguments, self.backend is Backend.NUMBA
+            )
         if num < 0:
             return _unexplained(force, torque, SolverStatus.INVALID_INPUT)
         if num == 0:
             return _unexplained(force, torque, SolverStatus.NO_CONTACTS)
-        if self.backend is Backend.DAQP or code != EXIT_OK:
+        if grounded and code != EXIT_OK:
+            logger.debug("grounded active set stopped (code %d) on %d rows", code, num)
+            return _unexplained(force, torque, SolverStatus.FAILED)
+        if not grounded and (self.backend is Backend.DAQP or code != EXIT_OK):
             if code != EXIT_OK:
                 logger.debug("dual active set stopped (code %d); solving with DAQP", code)
             solved = self.solve_assembled(wrench, num, params)
@@ -290,6 +322,26 @@ class DualSolver:
                 return int(info["iterations"]), lam, forces, objective, residual
         logger.debug("DAQP failed with exit flag %d on %d rows", flag, num)
         return None
+
+
+def _normal_force(contacts: Contacts) -> FloatArray:
+    """Returns `contacts.normal_force` as a (K,) float array, or raises a ValueError."""
+    if contacts.count == 0:
+        return np.zeros(0)
+    if contacts.normal_force is None:
+        raise ValueError(
+            "Contacts.normal_force is None, but SurfaceContactConfig.bound = "
+            "PhysicsModel.GROUNDED bounds each contact by its actual normal force; give the "
+            f"Contacts a normal_force of shape ({contacts.count},), N (the normal component of "
+            "MuJoCo's mj_contactForce for each contact), or use PhysicsModel.PAPER"
+        )
+    values = np.ascontiguousarray(contacts.normal_force, dtype=np.float64)
+    if values.shape != (contacts.count,):
+        raise ValueError(
+            f"Contacts.normal_force has shape {values.shape}; give one normal force per contact, "
+            f"shape ({contacts.count},), N"
+        )
+    return values
 
 
 def _unexplained(force: FloatArray, torque: FloatArray, status: SolverStatus) -> ResidualResult:

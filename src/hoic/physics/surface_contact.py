@@ -22,6 +22,20 @@ up to 2μ‖v_t‖/√(1+μ²) for the one along it) plus ``2 max(0, n·v_i)/√
 pressure costs where the surfaces separate and nothing where they approach or rest. With
 ``RelativeVelocity.TANGENTIAL`` only the tangential part of ``v_i`` enters (no normal term). See
 docs/physics.md for the deviations from the paper and the authors' code.
+
+Two physics models (`PhysicsModel`, `SurfaceContactConfig.bound`) differ in how much force a contact
+may give. In the paper's model λ is unbounded above, so any wrench counts as explained once contacts
+touch opposite sides, even when the simulator's contacts push with no force and a compensation
+wrench carries the object. The grounded model lets each contact give only what its actual normal
+force N_i (`Contacts.normal_force`, MuJoCo's `mj_contactForce`) can give, redistributed over its
+points: it minimises the same E(λ) subject to
+
+    λ ≥ 0,    Σ_{p ∈ i} Σ_k n_i · x_pk λ_pk = Σ_{p ∈ i} Σ_k λ_pk / √(1 + μ²) ≤ N_i   for each i,
+
+with p the points of contact i and k their edges (n_i · x = 1/√(1 + μ²) for every edge), so the
+patch can still shift the normal force between its points (torsional and rolling effects) and add
+friction within each pyramid, but never push harder in total than the simulator did.
+`hoic.physics.grounded` solves it exactly.
 """
 
 from __future__ import annotations
@@ -60,6 +74,21 @@ class ContactModel(enum.Enum):
     NONE = "none"
 
 
+class PhysicsModel(enum.Enum):
+    """How large the contacts' forces may be.
+
+    Attributes:
+        PAPER: Edge forces unbounded above (the paper's model): the residual says whether the
+            contact configuration could explain the motion.
+        GROUNDED: The normal components of each contact's edge forces add up to at most the
+            simulator's normal force there (`Contacts.normal_force`): the residual says what the
+            contacts that actually push cannot explain.
+    """
+
+    PAPER = "paper"
+    GROUNDED = "grounded"
+
+
 class RelativeVelocity(enum.Enum):
     """Which relative velocity enters E_rel.
 
@@ -86,6 +115,8 @@ class SurfaceContactConfig:
         rel_weight: Weight of E_rel (N·s/m): its cost is ``rel_weight · (β e + Aᵀ v) · λ`` with v
             in m/s and λ in N; 1 as in the paper; 0 disables E_rel.
         rel_velocity: Which relative velocity enters E_rel.
+        bound: The paper's unbounded edge forces, or forces bounded by each contact's actual
+            normal force (`PhysicsModel.GROUNDED`, which needs `Contacts.normal_force`).
     """
 
     model: ContactModel = ContactModel.SURFACE
@@ -94,6 +125,7 @@ class SurfaceContactConfig:
     torque_weight: float = 1e4
     rel_weight: float = 1.0
     rel_velocity: RelativeVelocity = RelativeVelocity.FULL
+    bound: PhysicsModel = PhysicsModel.PAPER
 
     def __post_init__(self) -> None:
         checks = {
@@ -118,6 +150,11 @@ class SurfaceContactConfig:
             raise ConfigError(
                 f"SurfaceContactConfig.rel_velocity = {self.rel_velocity!r}; use a "
                 "RelativeVelocity member"
+            )
+        if not isinstance(self.bound, PhysicsModel):
+            raise ConfigError(
+                f"SurfaceContactConfig.bound = {self.bound!r}; use a hoic.physics."
+                "surface_contact.PhysicsModel member (PAPER or GROUNDED)"
             )
 
     @property

@@ -141,6 +141,12 @@ class Policy:
             normalizer_std=std.numpy(),
         )
 
+    @property
+    def curriculum_iteration(self) -> int:
+        """The training iteration whose curriculum (reward constants, compensation scale) the
+        policy last trained under: refinement runs the env in that state."""
+        return max(int(self.meta["training"]["iterations"]) - 1, 0)
+
     def act(self, observation: NDArray) -> NDArray[np.float32]:
         """The mean action (..., A) for raw observations (..., O)."""
         clip = float(self.meta["observation_clip"])

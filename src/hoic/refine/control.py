@@ -25,7 +25,7 @@ from hoic.policy import Policy
 from hoic.rotations import quat_normalize
 from hoic.scene.build import Scene
 from hoic.scene.state import HandObjectState, read_state
-from hoic.train.inference import CompiledMLP
+from hoic.train.inference import NumpyMLP
 from hoic.train.normalizer import normalize
 
 FloatArray = NDArray[np.float64]
@@ -44,6 +44,8 @@ class RefinedFrame:
             on this frame, world frame, about the object's centre of mass (6,).
         residual: The part of the object's required wrench the contact model does not explain
             at this frame, same frame and units (6,).
+        contact: The simulated contacts' total force and torque on the object (hand and
+            table) at the step's last substep, same frame and units (6,).
         num_contacts: Hand–object contacts.
         reset: The simulation lost the input here and was put back on it (the pose is then
             the input's).
@@ -53,13 +55,14 @@ class RefinedFrame:
     state: HandObjectState
     compensation: FloatArray
     residual: FloatArray
+    contact: FloatArray
     num_contacts: int
     reset: bool
 
 
 def policy_actor(policy: Policy) -> Actor:
-    """The policy's deterministic action (its mean) as a compiled forward pass."""
-    mean = CompiledMLP(policy.network.mean)
+    """The policy's deterministic action (its mean) (`NumpyMLP`)."""
+    mean = NumpyMLP(policy.network.mean)
     mu = policy.normalizer_mean.astype(np.float32)
     sigma = policy.normalizer_std.astype(np.float32)
     clip = float(policy.meta["observation_clip"])
@@ -80,6 +83,9 @@ class ControlLoop:
         actor: The action of an observation; None applies zero actions (the PD targets are the
             reference itself, and no compensation).
         model: A compiled scene model of this object and config to share.
+        curriculum_iteration: Puts the env's curriculum (the compensation scale above all) in
+            the state of this training iteration (a policy's `Policy.curriculum_iteration`);
+            None keeps the configured base values.
     """
 
     def __init__(
@@ -89,8 +95,11 @@ class ControlLoop:
         hand_scale: float,
         actor: Actor | None,
         model: mujoco.MjModel | None = None,
+        curriculum_iteration: int | None = None,
     ) -> None:
         self.env = HOImitationEnv(object_name, (), env_config, model=model, hand_scale=hand_scale)
+        if curriculum_iteration is not None:
+            self.env.set_curriculum_iteration(curriculum_iteration)
         self.actor = actor
         self._zero_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
         self._observation: NDArray[np.float32] | None = None
@@ -137,6 +146,7 @@ class ControlLoop:
             state=reference_state(reference, frame),
             compensation=self.env.compensation_wrench,
             residual=self.env.residual_wrench,
+            contact=self.env.contact_wrench,
             num_contacts=num_contacts,
             reset=True,
         )
@@ -151,6 +161,7 @@ class ControlLoop:
             state=read_state(env.scene),
             compensation=env.compensation_wrench,
             residual=env.residual_wrench,
+            contact=env.contact_wrench,
             num_contacts=num_contacts,
             reset=reset,
         )

@@ -71,6 +71,7 @@ def assemble_output(
     resets = np.array([f.reset for f in frames], dtype=bool)
     wrenches = np.array([f.compensation for f in frames]).reshape(-1, 6)
     residuals = np.array([f.residual for f in frames]).reshape(-1, 6)
+    contacts = np.array([f.contact for f in frames]).reshape(-1, 6)
     meta = {k: v for k, v in source.meta.items() if k != GT_HAND_SCALE_KEY}
     meta["refinement"] = {
         **method,
@@ -94,6 +95,8 @@ def assemble_output(
             "compensation_torque": wrenches[:, 3:],
             "residual_force": residuals[:, :3],
             "residual_torque": residuals[:, 3:],
+            "contact_force": contacts[:, :3],
+            "contact_torque": contacts[:, 3:],
             "num_contacts": np.array([f.num_contacts for f in frames], dtype=np.int64),
             "reset": resets.astype(np.int64),
         },
@@ -135,7 +138,11 @@ def refine_sequence(
     """
     check_policy_input(policy, _checked_input(sequence))
     loop = ControlLoop(
-        sequence.object, policy.env_config, sequence.hand_scale, actor or policy_actor(policy)
+        sequence.object,
+        policy.env_config,
+        sequence.hand_scale,
+        actor or policy_actor(policy),
+        curriculum_iteration=policy.curriculum_iteration,
     )
     frames = run_loop(loop, sequence, progress)
     method = {"method": "hoic", "policy": policy.meta.get("training", {})}

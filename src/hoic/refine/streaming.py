@@ -46,7 +46,13 @@ class StreamingRefiner:
                 f"lookahead = {self.lookahead}: the policy observes {future} future frames and "
                 f"the first frame's velocity needs 2; use lookahead >= {max(future, 2)}"
             )
-        self._loop = ControlLoop(object_name, policy.env_config, hand_scale, policy_actor(policy))
+        self._loop = ControlLoop(
+            object_name,
+            policy.env_config,
+            hand_scale,
+            policy_actor(policy),
+            curriculum_iteration=policy.curriculum_iteration,
+        )
         self._builder = ReferenceBuilder(self._loop.scene, policy.env_config.policy_frequency)
         self._emitted = 0
         self._flushed = False

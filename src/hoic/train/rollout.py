@@ -18,17 +18,27 @@ import gymnasium as gym
 import numpy as np
 import torch
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from hoic.envs.kernels import ERROR_NAMES
 from hoic.envs.reward import REWARD_TERMS
 from hoic.envs.termination import TERMINATION_REASONS
 from hoic.train.config import TrainConfig
-from hoic.train.inference import CompiledMLP
+from hoic.train.inference import NumpyMLP
 from hoic.train.memory import retain_freed_memory
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 
-LOGGED_INFO = (*REWARD_TERMS, *ERROR_NAMES, "residual_force", "residual_torque", "num_contacts")
+LOGGED_INFO = (
+    *REWARD_TERMS,
+    *ERROR_NAMES,
+    "residual_force",
+    "residual_torque",
+    "num_contacts",
+    "comp_share",
+    "contact_support",
+    "compensation_factor",
+)
 """`info` entries whose per-step means a segment reports."""
 ENDINGS = (*TERMINATION_REASONS, "nan", "warning", "terminated", "end_of_sequence")
 """Ways an episode ends; a segment counts each (``terminated``: an env that names no reason)."""
@@ -87,6 +97,7 @@ class RolloutWorker:
 
     def __init__(self, make_env: EnvFactory, config: TrainConfig, index: int) -> None:
         torch.set_num_threads(1)
+        threadpool_limits(1)  # one core per worker: BLAS must not spread the forward pass
         retain_freed_memory()
         self.config = config
         self.index = index
@@ -97,7 +108,7 @@ class RolloutWorker:
             obs_size, self.num_actions, config.ppo.policy_hidden, config.ppo.log_std
         )
         self.policy.eval()
-        self.mean = CompiledMLP(self.policy.mean)
+        self.mean = NumpyMLP(self.policy.mean)
         self.normalizer = RunningNormalizer(obs_size, config.ppo.observation_clip)
 
     def collect(

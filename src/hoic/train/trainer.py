@@ -56,6 +56,11 @@ PROGRESS_COLUMNS = (
     "time/collect_s",
     "time/batch_s",
     "time/update_s",
+    "info/r_phys",
+    "info/residual_force",
+    "info/comp_share",
+    "info/contact_support",
+    "info/compensation_factor",
 )
 """Columns of ``progress.csv``."""
 

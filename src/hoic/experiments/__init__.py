@@ -1,0 +1,1 @@
+"""Experiments that reproduce and extend the paper's results on the benchmark."""
