@@ -6,6 +6,7 @@ import dataclasses
 from pathlib import Path
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -20,9 +21,14 @@ from hoic.envs.reference import build_reference
 from hoic.envs.reward import reward_terms
 from hoic.envs.termination import check_termination
 from hoic.errors import ConfigError, SequenceError
-from hoic.physics.contacts import hand_object_contacts
+from hoic.physics.contacts import geom_roles, hand_object_contacts
 from hoic.physics.qp import DualSolver
-from hoic.physics.surface_contact import ContactModel, SurfaceContactConfig, TargetWrench
+from hoic.physics.surface_contact import (
+    ContactModel,
+    PhysicsModel,
+    SurfaceContactConfig,
+    TargetWrench,
+)
 from hoic.rotations import (
     matrix_to_rot6d,
     quat_from_axis_angle,
@@ -386,6 +392,76 @@ def test_compiled_step_matches_the_physics_and_reward_modules(box_env: HOImitati
         if terminated or truncated:
             break
     assert checked > 0
+
+
+def _simulated_forces(scene) -> tuple[np.ndarray, np.ndarray]:
+    """The normal forces of the hand–object contacts (MuJoCo's order) and the total wrench of
+    the object's other contacts about its centre of mass, by `mj_contactForce`."""
+    model, data = scene.model, scene.data
+    roles = geom_roles(scene)
+    com = data.xipos[scene.index.object_body]
+    normal, other = [], np.zeros(6)
+    local = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        pair = {roles[c.geom[0]], roles[c.geom[1]]}
+        if 2 not in pair:
+            continue
+        mujoco.mj_contactForce(model, data, i, local)
+        if pair == {1, 2}:
+            normal.append(local[0])
+            continue
+        sign = 1.0 if roles[c.geom[1]] == 2 else -1.0
+        force = sign * c.frame.reshape(3, 3).T @ local[:3]
+        other += np.concatenate([force, np.cross(c.pos - com, force)])
+    return np.array(normal), other
+
+
+@pytest.mark.parametrize("bound", [PhysicsModel.BOUNDED, PhysicsModel.GROUNDED])
+def test_compiled_step_with_normal_forces_matches_the_solver(box_ref: Sequence, bound) -> None:
+    """Both models that use the simulated normal forces: the fused post-step against the
+    public solver given `mj_contactForce`'s forces, the table's wrench taken off the target."""
+    config = EnvConfig(physics=SurfaceContactConfig(bound=bound))
+    env = HOImitationEnv("box", [box_ref], config)
+    env.reset(options={"sequence": 0, "frame": 0})
+    model, data, body = env.scene.model, env.scene.data, env.scene.index.object_body
+    solved = 0
+    for _ in range(12):
+        vel0, omega0 = object_com_velocity(
+            data.qvel[-6:], data.xmat[body], data.xpos[body], data.xipos[body]
+        )
+        *_, terminated, truncated, info = env.step(np.zeros(32))
+        normal, other = _simulated_forces(env.scene)
+        contacts = dataclasses.replace(hand_object_contacts(env.scene), normal_force=normal)
+        vel, omega = object_com_velocity(
+            data.qvel[-6:], data.xmat[body], data.xpos[body], data.xipos[body]
+        )
+        fps = config.policy_frequency
+        rot = data.ximat[body].reshape(3, 3)
+        inertia = (rot * model.body_inertia[body]) @ rot.T
+        mean_omega = 0.5 * (omega + omega0)
+        mass = float(model.body_mass[body])
+        target = TargetWrench(
+            mass * ((vel - vel0) * fps - model.opt.gravity) - other[:3],
+            inertia @ ((omega - omega0) * fps)
+            + np.cross(mean_omega, inertia @ mean_omega)
+            - other[3:],
+            data.xipos[body].copy(),
+            mass,
+        )
+        result = DualSolver().solve(contacts, target, config.physics)
+        assert info["qp_status"] == result.status.value
+        assert info["residual_force"] == pytest.approx(result.residual_force_norm, abs=1e-9)
+        assert info["residual_torque"] == pytest.approx(result.residual_torque_norm, abs=1e-9)
+        required = target.force_w + other[:3]
+        share = np.clip(env.contact_wrench[:3] @ required / (required @ required), 0.0, 1.0)
+        assert info["contact_support"] == pytest.approx(share, abs=1e-12)
+        force = env.compensation_wrench[:3]
+        assert info["comp_share"] == pytest.approx(np.linalg.norm(force) / (mass * 9.81))
+        solved += result.status.value == "optimal"
+        if terminated or truncated:
+            break
+    assert solved > 0
 
 
 def test_reference_velocities_are_world_frame(box_env: HOImitationEnv) -> None:

@@ -39,12 +39,12 @@ from hoic.physics.surface_contact import (
 qpsolvers = pytest.importorskip("qpsolvers")
 sparse = pytest.importorskip("scipy.sparse")
 
-GROUNDED = PhysicsModel.GROUNDED
+BOUNDED = PhysicsModel.BOUNDED
 CONFIGS = {
-    "default": SurfaceContactConfig(bound=GROUNDED),
-    "metric": dataclasses.replace(PHYS_RATIO_CONTACT, bound=GROUNDED),
+    "default": SurfaceContactConfig(bound=BOUNDED),
+    "metric": dataclasses.replace(PHYS_RATIO_CONTACT, bound=BOUNDED),
     "point": SurfaceContactConfig(
-        model=ContactModel.POINT, friction=0.5, torque_weight=100.0, bound=GROUNDED
+        model=ContactModel.POINT, friction=0.5, torque_weight=100.0, bound=BOUNDED
     ),
 }
 MASS = 0.1
@@ -80,11 +80,17 @@ def wrench(force, torque=(0.0, 0.0, 0.0)) -> TargetWrench:
 
 
 def grounded_reference(
-    g: np.ndarray, c: np.ndarray, w: np.ndarray, points_per_contact: int, capacity: np.ndarray
+    g: np.ndarray,
+    c: np.ndarray,
+    w: np.ndarray,
+    points_per_contact: int,
+    capacity: np.ndarray,
+    held: bool = False,
+    tolerance: float = 1e-12,
 ) -> tuple[np.ndarray, float]:
-    """Residual w − Gλ* and objective of min ‖Gλ − w‖² + cᵀλ s.t. λ ≥ 0, Σ_{e ∈ i} λ_e ≤ U_i,
-    by Clarabel on the problem lifted to (λ, r), r = Gλ − w (as `primal_reference` in
-    test_qp.py, plus one row per contact)."""
+    """Residual w − Gλ* and objective of min ‖Gλ − w‖² + cᵀλ s.t. λ ≥ 0, Σ_{e ∈ i} λ_e ≤ U_i
+    (= U_i when `held`), by Clarabel on the problem lifted to (λ, r), r = Gλ − w (as
+    `primal_reference` in test_qp.py, plus one row per contact)."""
     m = g.shape[1]
     k = capacity.shape[0]
     p = sparse.block_diag([sparse.csc_matrix((m, m)), 2.0 * sparse.eye(6)]).tocsc()
@@ -93,20 +99,21 @@ def grounded_reference(
     groups = np.arange(m) // (4 * points_per_contact)
     sums = sparse.csc_matrix((np.ones(m), (groups, np.arange(m))), shape=(k, m + 6))
     lb = np.concatenate([np.zeros(m), np.full(6, -np.inf)])
+    if held:
+        inequalities = {"A": sparse.vstack([a, sums]).tocsc(), "b": np.concatenate([w, capacity])}
+    else:
+        inequalities = {"G": sums, "h": capacity, "A": a, "b": w}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         x = qpsolvers.solve_qp(
             p,
             q,
-            G=sums,
-            h=capacity,
-            A=a,
-            b=w,
+            **inequalities,
             lb=lb,
             solver="clarabel",
-            tol_gap_abs=1e-12,
-            tol_gap_rel=1e-12,
-            tol_feas=1e-12,
+            tol_gap_abs=tolerance,
+            tol_gap_rel=tolerance,
+            tol_feas=tolerance,
         )
     assert x is not None
     r = x[m:]
@@ -193,7 +200,7 @@ def test_grounded_matches_the_primal_reference(name):
 
 def test_large_normal_forces_give_the_paper_residual():
     rng = np.random.default_rng(20)
-    paper, grounded = SurfaceContactConfig(), SurfaceContactConfig(bound=GROUNDED)
+    paper, grounded = SurfaceContactConfig(), SurfaceContactConfig(bound=BOUNDED)
     for _ in range(100):
         contacts, target = random_grasp_problem(rng, int(rng.integers(1, 31)))
         a = solve_residual(contacts, target, paper)
@@ -223,7 +230,7 @@ def test_compensation_alone_is_not_explained():
     finger, friction carries at most μN per finger: the residual is m g − 2 μ N."""
     target = wrench([0.0, 0.0, WEIGHT])
     config = SurfaceContactConfig(rel_weight=0.0)
-    grounded = dataclasses.replace(config, bound=GROUNDED)
+    grounded = dataclasses.replace(config, bound=BOUNDED)
     paper = solve_residual(_side_grasp(0.0), target, config)
     assert paper.residual_force_norm < 1e-9 and paper.residual_torque_norm < 1e-9
     floating = solve_residual(_side_grasp(0.0), target, grounded)
@@ -260,7 +267,7 @@ def test_pinch_explains_torsion_up_to_the_friction_bound(friction, fraction):
     bound = 2.0 * friction * f_n * config.offset
     tau = fraction * bound
     target = wrench([0.0, 0.0, 0.0], [tau, 0.0, 0.0])
-    grounded = dataclasses.replace(config, bound=GROUNDED)
+    grounded = dataclasses.replace(config, bound=BOUNDED)
     result = solve_residual(_side_grasp(f_n), target, grounded)
     assert result.status is SolverStatus.OPTIMAL
     np.testing.assert_allclose(result.residual_force_w, 0.0, atol=1e-9)
@@ -286,7 +293,7 @@ def test_resting_box_is_explained_by_its_normal_force(share):
     below = contacts_at([0.0, 0.0, -0.02], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0], share * WEIGHT)
     target = wrench([0.0, 0.0, WEIGHT])
     for model in (ContactModel.SURFACE, ContactModel.POINT):
-        config = SurfaceContactConfig(model=model, rel_weight=0.0, bound=GROUNDED)
+        config = SurfaceContactConfig(model=model, rel_weight=0.0, bound=BOUNDED)
         result = solve_residual(below, target, config)
         np.testing.assert_allclose(
             result.residual_force_w, [0.0, 0.0, (1.0 - share) * WEIGHT], atol=1e-12
@@ -318,7 +325,7 @@ def test_box_resting_in_the_simulator():
     assert contacts.count == 4 and np.all(contacts.normal_force > 0.0)
     assert contacts.normal_force.sum() == pytest.approx(WEIGHT, rel=1e-6)
     weight = TargetWrench(np.array([0.0, 0.0, WEIGHT]), np.zeros(3), data.xipos[1].copy(), MASS)
-    config = SurfaceContactConfig(bound=GROUNDED)
+    config = SurfaceContactConfig(bound=BOUNDED)
     result = solve_residual(contacts, weight, config)
     assert result.status is SolverStatus.OPTIMAL
     assert result.residual_force_norm < 1e-5 * WEIGHT and result.residual_torque_norm < 1e-7
@@ -328,7 +335,7 @@ def test_box_resting_in_the_simulator():
 
 def test_contacts_without_force_add_nothing():
     rng = np.random.default_rng(21)
-    config = SurfaceContactConfig(bound=GROUNDED)
+    config = SurfaceContactConfig(bound=BOUNDED)
     contacts, target = random_grasp_problem(rng, 8)
     force = random_normal_forces(rng, contacts, target, config)
     force[[1, 4]] = 0.0
@@ -348,7 +355,7 @@ def test_contacts_without_force_add_nothing():
 def test_grounded_needs_the_normal_force():
     rng = np.random.default_rng(22)
     contacts, target = random_grasp_problem(rng, 3)
-    config = SurfaceContactConfig(bound=GROUNDED)
+    config = SurfaceContactConfig(bound=BOUNDED)
     with pytest.raises(ValueError, match="normal_force"):
         solve_residual(contacts, target, config)
     with pytest.raises(ValueError, match=r"shape \(3,\)"):
@@ -420,3 +427,71 @@ def test_the_compiled_solver_runs_inside_compiled_code():
     )
     assert rows == 40 and code == 0 and lam.shape == (10, 4)
     np.testing.assert_allclose(residual[:3], [0.0, 0.0, WEIGHT - 2.0 * squeeze], atol=1e-9)
+
+
+def test_held_normal_totals_match_the_primal_reference():
+    """The grounded model (each contact's normal total = N_i) against Clarabel with equality
+    rows, on random problems; the totals come out equal to the actual normal forces."""
+    config = SurfaceContactConfig(bound=PhysicsModel.GROUNDED)
+    rng = np.random.default_rng(30)
+    scale = math.sqrt(config.torque_weight)
+    mu_factor = math.sqrt(1.0 + config.friction**2)
+    for instance in range(120):
+        contacts, target = random_grasp_problem(rng, int(rng.integers(1, 16)))
+        if instance % 2 == 0:
+            force = rng.uniform(0.0, 0.5, size=contacts.count)
+        else:
+            force = random_normal_forces(rng, contacts, target, config)
+        if not np.any(force > 0):
+            continue
+        contacts = with_normal_force(contacts, force)
+        result = solve_residual(contacts, target, config)
+        assert result.status is SolverStatus.OPTIMAL
+        g, c, w = assemble_problem(contacts, target, config)
+        pressing = np.repeat(force > 0, 4 * config.points_per_contact)
+        reference, objective = grounded_reference(
+            g[:, pressing], c[pressing], w, config.points_per_contact, force[force > 0] * mu_factor,
+            held=True, tolerance=1e-10,
+        )  # fmt: skip
+        mine = np.concatenate([result.residual_force_w, scale * result.residual_torque_w])
+        np.testing.assert_allclose(mine, reference, rtol=0, atol=1e-5)
+        assert result.objective == pytest.approx(objective, rel=1e-5, abs=1e-9)
+        assert result.objective <= objective + 1e-9 * (1.0 + objective)
+        normal = np.repeat(contacts.normal_w, config.points_per_contact, axis=0)
+        totals = np.einsum("pj,pj->p", result.forces_w, normal).reshape(contacts.count, -1)
+        np.testing.assert_allclose(totals.sum(axis=1), force, rtol=1e-9, atol=1e-12)
+        lam = result.edge_forces.ravel()
+        assert lam.min() >= 0.0
+        np.testing.assert_allclose(w - g @ lam, mine, atol=1e-9)
+
+
+def test_a_squeeze_into_the_fingers_is_not_explained():
+    """The compensation presses a still box down onto a finger below it: that finger's actual
+    normal force is 3 m g, the box needs m g. The bounded model explains it (the finger could
+    push less); the grounded one keeps the 3 m g and leaves 2 m g, less what friction at two
+    side fingers (N each, μ = 1, tangents along z) can pull down: 2 μ N."""
+    target = wrench([0.0, 0.0, WEIGHT])
+    config = SurfaceContactConfig(rel_weight=0.0, model=ContactModel.POINT)
+    for side in (0.0, 0.25 * WEIGHT):
+        contacts = contacts_at(
+            [[0.0, 0.0, -0.02], [-0.02, 0.0, 0.0], [0.02, 0.0, 0.0]],
+            [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
+            [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]],
+            [3.0 * WEIGHT, side, side],
+        )
+        bounded = solve_residual(contacts, target, dataclasses.replace(config, bound=BOUNDED))
+        assert bounded.residual_force_norm < 1e-9
+        held = solve_residual(
+            contacts, target, dataclasses.replace(config, bound=PhysicsModel.GROUNDED)
+        )
+        expected = -(2.0 * WEIGHT - 2.0 * config.friction * side)
+        np.testing.assert_allclose(held.residual_force_w, [0.0, 0.0, expected], atol=1e-9)
+        np.testing.assert_allclose(held.residual_torque_w, 0.0, atol=1e-11)
+
+
+@pytest.mark.parametrize("bound", [PhysicsModel.BOUNDED, PhysicsModel.GROUNDED])
+def test_a_real_hold_is_explained_by_either(bound):
+    """A box held up by a finger below pressing with exactly m g: nothing is left."""
+    below = contacts_at([0.0, 0.0, -0.02], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0], WEIGHT)
+    result = solve_residual(below, wrench([0.0, 0.0, WEIGHT]), SurfaceContactConfig(bound=bound))
+    assert result.residual_force_norm < 1e-9 and result.residual_torque_norm < 1e-11

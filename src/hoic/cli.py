@@ -430,7 +430,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "paper vs grounded physics reward, with and without compensation decay",
     )
     physics.add_argument("--object", default="box", help="object (default box)")
-    physics.add_argument("--budget", type=int, default=2_000_000, help="samples per run")
+    physics.add_argument("--budget", type=int, default=1_500_000, help="samples per run")
     physics.add_argument("--workers", type=int, default=2, help="rollout workers (default 2)")
     physics.add_argument("--data", type=Path, help="kinematic training clips (default: written)")
     physics.add_argument("--variants", help="comma-separated subset of the four configurations")

@@ -26,7 +26,7 @@ from hoic.errors import AssetError, ConfigError, SequenceError
 from hoic.physics.contact_forces import TOTALS_SIZE
 from hoic.physics.contacts import geom_roles
 from hoic.physics.qp import DualSolver
-from hoic.physics.surface_contact import NUM_EDGES, ContactModel, PhysicsModel
+from hoic.physics.surface_contact import NUM_EDGES, ContactModel
 from hoic.scene.build import Scene, build_scene
 
 logger = logging.getLogger(__name__)
@@ -204,7 +204,7 @@ class HOImitationEnv(gym.Env):
             self._physics_mode = kernels.PHYSICS_OFF
         elif config.contact_model is ContactModel.NONE:
             self._physics_mode = kernels.PHYSICS_COMPENSATION
-        elif config.physics.bound is PhysicsModel.GROUNDED:
+        elif config.physics.uses_normal_force:
             self._physics_mode = kernels.PHYSICS_GROUNDED
         else:
             self._physics_mode = kernels.PHYSICS_QP

@@ -509,7 +509,7 @@ def post_step(
         body_rootid,
         cvel,
         subtree_com,
-        physics_mode == PHYSICS_QP,
+        physics_mode in (PHYSICS_QP, PHYSICS_GROUNDED),  # E_rel needs the relative velocities
     )
     count = dist.shape[0]
     solves = physics_mode in (PHYSICS_QP, PHYSICS_GROUNDED)

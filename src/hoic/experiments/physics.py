@@ -88,10 +88,12 @@ class PhysicsExperimentConfig:
         workers: Rollout worker processes.
         seed: The training seed (the same for every configuration) and the data's seed.
         iou_scale: Size of the IoU masks relative to the camera image.
+        compress_curriculum: Run the reward curriculum's whole schedule (the authors' 3,000
+            iterations) within the budget's iterations, for every configuration.
     """
 
     object_name: str = "box"
-    budget: int = 2_000_000
+    budget: int = 1_500_000
     train_minutes: float = 1.0
     clip_seconds: float = 10.0
     decay_start: float = 0.25
@@ -100,6 +102,7 @@ class PhysicsExperimentConfig:
     workers: int = 2
     seed: int = 1
     iou_scale: float = 0.5
+    compress_curriculum: bool = True
 
     def __post_init__(self) -> None:
         if self.budget < 1:
@@ -118,8 +121,23 @@ def variant_config(config: PhysicsExperimentConfig, variant: str) -> TrainConfig
     bound, decay = VARIANTS[variant]
     base = TrainConfig(samples=config.budget, workers=config.workers, seed=config.seed)
     env = replace(base.env, physics=replace(base.env.physics, bound=bound))
+    iterations = math.ceil(config.budget / base.batch_size)
+    if config.compress_curriculum:
+        # The authors' schedule reaches its end after 3,000 iterations (~150 M samples); a
+        # budget of a few million samples would see only its start, where r_phys ≈ 1 for
+        # every physics model. Compressed, the run ends where their schedule ends.
+        full = env.curriculum
+        factor = full.horizon / iterations
+        env = replace(
+            env,
+            curriculum=replace(
+                full,
+                horizon=iterations,
+                phys_rate=full.phys_rate * factor,
+                hand_rate=full.hand_rate * factor,
+            ),
+        )
     if decay:
-        iterations = math.ceil(config.budget / base.batch_size)
         curriculum = replace(
             env.curriculum,
             compensation_start=round(config.decay_start * iterations),

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from hoic.physics.contacts import Contacts
 from hoic.physics.surface_contact import (
     NUM_EDGES,
+    PhysicsModel,
     RelativeVelocity,
     SurfaceContactConfig,
     TargetWrench,
@@ -128,7 +129,8 @@ def assemble(
 
 
 def pack_params(config: SurfaceContactConfig) -> FloatArray:
-    """Returns the `params` vector (6,) that `assemble` reads.
+    """Returns the `params` vector (7,) that `assemble` (the first 6) and the grounded solver
+    (the last: 1 when each contact's normal total is held at its actual normal force) read.
 
     Args:
         config: The contact model.
@@ -141,6 +143,7 @@ def pack_params(config: SurfaceContactConfig) -> FloatArray:
             math.sqrt(config.torque_weight),
             config.rel_weight,
             1.0 if config.rel_velocity is RelativeVelocity.TANGENTIAL else 0.0,
+            1.0 if config.bound is PhysicsModel.GROUNDED else 0.0,
         ]
     )
 

@@ -588,12 +588,77 @@ def assemble_and_solve_grounded(
     if num < 0 or not solve:
         return num, EXIT_OK, 0, empty, np.zeros((0, NUM_EDGES)), np.zeros((0, 3)), 0.0, empty
     per_contact = num // contacts
+    held = params.shape[0] > 6 and params[6] > 0.5
+    if held:
+        _hold_normal_totals(columns, lower, wrench, per_contact, capacity)
     y, iterations, code = _grounded_active_set(
         columns, lower, num, per_contact, capacity, wrench, multipliers
     )
     if code != EXIT_OK:
         return num, code, iterations, y, np.zeros((0, NUM_EDGES)), np.zeros((0, 3)), 0.0, empty
+    if held:  # back to the edge forces and data of the problem as posed
+        _release_references(multipliers, per_contact, capacity)
+        assemble(
+            pos,
+            normal,
+            tangent1,
+            tangent2,
+            v_rel,
+            omega_rel,
+            has_omega,
+            force,
+            torque,
+            com,
+            params,
+            columns,
+            lower,
+            points,
+            wrench,
+        )
+        _dual_point(columns, wrench, np.arange(num), num, multipliers, y)
     lam, forces, objective, residual = primal_solution(
         columns, lower, multipliers, num, y, params[3]
     )
     return num, code, iterations, y, lam, forces, objective, residual
+
+
+@numba.njit(cache=True)
+def _hold_normal_totals(
+    columns: FloatArray,
+    lower: FloatArray,
+    wrench: FloatArray,
+    per_contact: int,
+    capacity: FloatArray,
+) -> None:
+    """Turns ``Σ_{e ∈ i} λ_e = U_i`` into the bounded form: the first edge r of each pressing
+    contact takes the balance, ``λ_r = U_i − Σ_{e ≠ r} λ_e ≥ 0``, so its other edges enter with
+    the columns g_e − g_r and the costs c_e − c_r (c_r may exceed c_e: costs can turn
+    negative), the target loses U_i g_r, and the reference's own column and cost become 0
+    (it never enters; the constant U_i c_r leaves the objective)."""
+    for i in range(capacity.shape[0]):
+        if capacity[i] <= 0.0:
+            continue
+        r = i * per_contact
+        for j in range(6):
+            wrench[j] -= capacity[i] * columns[j, r]
+        for e in range(r + 1, r + per_contact):
+            for j in range(6):
+                columns[j, e] -= columns[j, r]
+            lower[e] -= lower[r]
+        for j in range(6):
+            columns[j, r] = 0.0
+        lower[r] = 0.0
+
+
+@numba.njit(cache=True)
+def _release_references(multipliers: FloatArray, per_contact: int, capacity: FloatArray) -> None:
+    """Writes each pressing contact's reference edge force, the balance U_i − Σ_{e ≠ r} λ_e."""
+    for i in range(capacity.shape[0]):
+        r = i * per_contact
+        if capacity[i] <= 0.0:
+            multipliers[r] = 0.0
+            continue
+        rest = 0.0
+        for e in range(r + 1, r + per_contact):
+            rest += multipliers[e]
+        multipliers[r] = max(capacity[i] - rest, 0.0)

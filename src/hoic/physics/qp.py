@@ -48,7 +48,6 @@ from hoic.physics.grounded import assemble_and_solve_grounded
 from hoic.physics.surface_contact import (
     NUM_EDGES,
     ContactModel,
-    PhysicsModel,
     SurfaceContactConfig,
     TargetWrench,
 )
@@ -264,7 +263,7 @@ class DualSolver:
             wrench,
             self._multipliers,
         )
-        grounded = config.bound is PhysicsModel.GROUNDED
+        grounded = config.uses_normal_force
         if grounded:
             num, code, iterations, _, lam, forces, objective, residual = (
                 assemble_and_solve_grounded(

@@ -80,12 +80,18 @@ class PhysicsModel(enum.Enum):
     Attributes:
         PAPER: Edge forces unbounded above (the paper's model): the residual says whether the
             contact configuration could explain the motion.
-        GROUNDED: The normal components of each contact's edge forces add up to at most the
-            simulator's normal force there (`Contacts.normal_force`): the residual says what the
-            contacts that actually push cannot explain.
+        BOUNDED: The normal components of each contact's edge forces add up to at most the
+            simulator's normal force there (`Contacts.normal_force`). It still explains a
+            compensation wrench that squeezes the object into the fingers: the squeeze makes the
+            normal forces that then license it (docs/physics.md has the measurement).
+        GROUNDED: They add up to exactly the simulator's normal force: each contact's actual
+            normal force is redistributed over its points (torsional and rolling effects of the
+            patch) and its friction may take any value in the pyramids; what a contact could
+            do by pushing less is not an explanation.
     """
 
     PAPER = "paper"
+    BOUNDED = "bounded"
     GROUNDED = "grounded"
 
 
@@ -156,6 +162,11 @@ class SurfaceContactConfig:
                 f"SurfaceContactConfig.bound = {self.bound!r}; use a hoic.physics."
                 "surface_contact.PhysicsModel member (PAPER or GROUNDED)"
             )
+
+    @property
+    def uses_normal_force(self) -> bool:
+        """Whether the model needs the contacts' actual normal forces (bounded, grounded)."""
+        return self.bound is not PhysicsModel.PAPER
 
     @property
     def points_per_contact(self) -> int:
