@@ -22,7 +22,8 @@ from hoic.train.inference import NumpyMLP
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 from hoic.train.ppo import clipped_surrogate, gae
-from hoic.train.trainer import Trainer, read_config_file, train
+from hoic.train.rollout import RolloutWorker
+from hoic.train.trainer import ImitationEnvFactory, Trainer, read_config_file, train
 
 TINY = TrainConfig(
     ppo=PPOConfig(samples_per_iteration=120, policy_hidden=(16,), value_hidden=(16,)),
@@ -204,6 +205,28 @@ def test_bad_input_fails_before_any_work(data_dir: Path, tmp_path: Path) -> None
     with pytest.raises(CheckpointError, match="no hoic run"):
         train("box", data_dir, out, TINY, resume=True)
     assert not out.exists()  # nothing half-written
+
+
+def test_each_hand_size_gets_its_own_envs(tmp_path: Path) -> None:
+    """Clips of two tracked hands: the workers' env slots alternate between the hand sizes, and
+    a run with fewer envs than hand sizes is refused before any work."""
+    seq = dataclasses.replace(load_sequence(bundled_sequences("box")[0]).slice_frames(0, 30), gt={})
+    small = dataclasses.replace(seq, meta={**seq.meta, "hand_scale": 0.97})
+    large = dataclasses.replace(seq, meta={**seq.meta, "hand_scale": 1.02})
+    factory = ImitationEnvFactory("box", [large, small, large], TINY.env)
+    assert [len(g) for g in factory.groups] == [1, 2]
+    worker = RolloutWorker(factory, TINY, index=0)
+    scales = [env.scene.config.hand.scale for env in worker.envs]
+    assert scales == pytest.approx([0.97, 1.02])
+    assert [len(env.references) for env in worker.envs] == [1, 2]
+    folder = tmp_path / "hands"
+    folder.mkdir()
+    for name, clip in (("a", small), ("b", large), ("c", small)):
+        save_sequence(clip, folder / f"box_{name}.npz")
+    one_env = dataclasses.replace(TINY, envs_per_worker=1)
+    with pytest.raises(ConfigError, match="2 hand sizes"):
+        train("box", folder, tmp_path / "run", one_env)
+    assert not (tmp_path / "run").exists()
 
 
 def test_corrupted_or_foreign_checkpoints_are_refused(

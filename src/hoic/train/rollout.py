@@ -46,7 +46,9 @@ ENDINGS = (*TERMINATION_REASONS, "nan", "warning", "terminated", "end_of_sequenc
 _INFO_KEYS = tuple((key, f"info/{key}") for key in LOGGED_INFO)
 
 EnvFactory = Callable[[], gym.Env]
-"""Builds one env (picklable, e.g. a `functools.partial` of `HOImitationEnv`)."""
+"""Builds one env (picklable, e.g. a `functools.partial` of `HOImitationEnv`). A factory with a
+``make(slot)`` method gets each env's slot (worker index × envs per worker + the env's), so that
+it can spread different data over the envs (`hoic.train.trainer.ImitationEnvFactory`)."""
 
 
 @dataclass
@@ -101,7 +103,10 @@ class RolloutWorker:
         retain_freed_memory()
         self.config = config
         self.index = index
-        self.envs = [make_env() for _ in range(config.envs_per_worker)]
+        count = config.envs_per_worker
+        make = getattr(make_env, "make", None)
+        slots = range(index * count, (index + 1) * count)
+        self.envs = [make(slot) if make else make_env() for slot in slots]
         obs_size = int(self.envs[0].observation_space.shape[0])
         self.num_actions = int(self.envs[0].action_space.shape[0])
         self.policy = GaussianPolicy(

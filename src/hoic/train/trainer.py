@@ -173,7 +173,12 @@ def _resumed_config(run_dir: Path, object_name: str, given: TrainConfig | None) 
 
 
 class ImitationEnvFactory:
-    """Builds imitation envs that share one compiled scene model per process.
+    """Builds imitation envs; the envs of one hand size share one compiled scene model per
+    process.
+
+    An env simulates one hand, so the sequences are grouped by hand size (``meta.hand_scale``)
+    and env slot s (the worker's index × envs per worker + the env's) gets group s mod G: with
+    at least as many envs as hand sizes, every sequence is trained on.
 
     Args:
         object_name: The object.
@@ -183,15 +188,23 @@ class ImitationEnvFactory:
 
     def __init__(self, object_name: str, sequences: list[Sequence], config: EnvConfig) -> None:
         self.object_name, self.sequences, self.config = object_name, sequences, config
-        self._model: mujoco.MjModel | None = None
+        scales = sorted({seq.hand_scale for seq in sequences})
+        self.groups = [[s for s in sequences if s.hand_scale == scale] for scale in scales]
+        self._models: dict[int, mujoco.MjModel] = {}
 
-    def __call__(self) -> HOImitationEnv:
-        env = HOImitationEnv(self.object_name, self.sequences, self.config, model=self._model)
-        self._model = env.scene.model
+    def make(self, slot: int) -> HOImitationEnv:
+        """The env of one slot (0-based, over all workers)."""
+        group = slot % len(self.groups)
+        model = self._models.get(group)
+        env = HOImitationEnv(self.object_name, self.groups[group], self.config, model=model)
+        self._models[group] = env.scene.model
         return env
 
+    def __call__(self) -> HOImitationEnv:
+        return self.make(0)
+
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "_model": None}  # each process compiles its own
+        return {**self.__dict__, "_models": {}}  # each process compiles its own
 
 
 class Trainer:
@@ -416,6 +429,13 @@ def train(
     sequences = load_training_data(object_name, data)
     config = _resumed_config(run_dir, object_name, config) if resume else config or TrainConfig()
     make_env = ImitationEnvFactory(object_name, sequences, config.env)
+    envs = config.workers * config.envs_per_worker
+    if len(make_env.groups) > envs:
+        raise ConfigError(
+            f"the training data has {len(make_env.groups)} hand sizes (meta.hand_scale) but "
+            f"the run has {envs} envs, and each env simulates one hand; raise workers or "
+            "envs_per_worker to at least the number of hand sizes, or train on fewer hands"
+        )
     return train_env(
         make_env, object_name, run_dir, config, resume=resume, progress=progress, on_start=on_start
     )
