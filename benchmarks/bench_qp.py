@@ -13,9 +13,10 @@ contact, so 20·K edge forces). Columns:
 - max err: the largest deviation, over problems, of hoic's residual wrench [f_res; √w_τ τ_res]
   from a tight Clarabel solve of the exact primal (N).
 
-A second table sets the paper model beside the grounded one (`PhysicsModel.GROUNDED`, each
-contact's normal total bounded by its normal force) on the same problems, for K = 5, 10, 15, 30
-contacts of `random_grasp_problem`, with normal forces of two kinds:
+Two more tables set the paper model beside those that use the contacts' normal forces on the
+same problems (`PhysicsModel.BOUNDED`: each contact's normal total at most its normal force;
+`PhysicsModel.GROUNDED`: exactly it), for K = 5, 10, 15, 30 contacts of `random_grasp_problem`,
+with normal forces of two kinds:
 
 - consistent: contact forces as a simulator could give them (30 % of the edges of each contact
   pushing, normal totals drawn from an exponential law of mean 2 m g/K, a tenth at 0), the target
@@ -183,16 +184,18 @@ def _consistent_forces(rng, contacts: Contacts, target: TargetWrench, config):
     return normal, moved
 
 
-def _grounded_rows(args, rng) -> list[dict]:
-    """The paper and the grounded model on the same problems (see the module docstring)."""
+def _grounded_rows(args, rng, bound: PhysicsModel) -> list[dict]:
+    """The paper model and one that uses the normal forces (`bound`) on the same problems (see
+    the module docstring)."""
     paper = SurfaceContactConfig()
-    grounded = dataclasses.replace(paper, bound=PhysicsModel.GROUNDED)
+    grounded = dataclasses.replace(paper, bound=bound)
     solver = DualSolver()
-    params = solver.params(paper)
+    params, grounded_params = solver.params(paper), solver.params(grounded)
     rows = []
+    print(f"\n{bound.value} model against the paper's:")
     print(
-        f"{'K':>3}{'forces':>12}{'paper µs':>10}{'grounded µs':>13}{'×':>6}"
-        f"{'compiled paper':>16}{'compiled grounded':>19}{'×':>6}{'iterations':>13}"
+        f"{'K':>3}{'forces':>12}{'paper µs':>10}{'model µs':>13}{'×':>6}"
+        f"{'compiled paper':>16}{'compiled model':>19}{'×':>6}{'iterations':>13}"
         f"{'at bound':>10}"
     )
     for k in GROUNDED_CONTACT_COUNTS:
@@ -214,7 +217,7 @@ def _grounded_rows(args, rng) -> list[dict]:
                 compiled.append(
                     (
                         _compiled_us(contacts, target, params, False),
-                        _compiled_us(contacts, target, params, True),
+                        _compiled_us(contacts, target, grounded_params, True),
                     )
                 )
                 a = solver.solve(contacts, target, paper)
@@ -333,10 +336,13 @@ def main() -> None:
             f"{row['clarabel_us'] / med:>12.0f}{err:>10}"
         )
     print()
-    grounded = _grounded_rows(args, rng)
+    bounded = _grounded_rows(args, rng, PhysicsModel.BOUNDED)
+    grounded = _grounded_rows(args, rng, PhysicsModel.GROUNDED)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as file:
-            json.dump({"results": results, "grounded": grounded}, file, indent=2)
+            json.dump(
+                {"results": results, "bounded": bounded, "grounded": grounded}, file, indent=2
+            )
 
 
 if __name__ == "__main__":

@@ -196,6 +196,29 @@ def test_cli_audit_writes_json_and_plot(grasp_sequence, tmp_path, capsys):
     assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_cli_audit_of_a_refinement_reports_who_carries_the_object(
+    grasp_sequence, tmp_path, capsys
+):
+    frames = grasp_sequence.num_frames
+    weight = np.array([0.0, 0.0, 1.0])
+    refined = dataclasses.replace(
+        grasp_sequence,
+        gt={},
+        extras={
+            "compensation_force": np.tile(0.1 * weight, (frames, 1)),
+            "contact_force": np.tile(weight, (frames, 1)),
+        },
+    )
+    path = save_sequence(refined, tmp_path / "refined.npz")
+    out_json = tmp_path / "audit.json"
+    assert main(["audit", str(path), "--json", str(out_json)]) == 0
+    printed = capsys.readouterr().out
+    assert "compensation share (refinement)" in printed and "contact support" in printed
+    written = json.loads(out_json.read_text())
+    assert set(written) == SUMMARY_KEYS | {"gt", "comp_share", "contact_support"}
+    assert written["comp_share"] > 0.0 and 0.0 <= written["contact_support"] <= 1.0
+
+
 def test_cli_audit_reports_a_bad_file(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     np.savez(bad, fps=30.0)

@@ -105,6 +105,35 @@ def test_losing_the_input_resets_to_it(policy: Policy, clip: Sequence) -> None:
     assert out.meta["refinement"]["reset_frames"] == frames.tolist()
 
 
+def test_refinement_runs_at_the_end_of_the_compensation_curriculum(
+    policy: Policy, clip: Sequence
+) -> None:
+    """A policy trained down to no compensation refines without any, and its simulated
+    contacts' wrench is recorded."""
+
+    def push_up(observation: np.ndarray) -> np.ndarray:
+        action = np.zeros(32, dtype=np.float32)
+        action[28] = 1.0
+        return action
+
+    config = policy.env_config
+    curriculum = dataclasses.replace(
+        config.curriculum, compensation_start=0, compensation_end=10, compensation_floor=0.0
+    )
+    decayed = dataclasses.replace(
+        policy,
+        env_config=dataclasses.replace(config, curriculum=curriculum),
+        meta={**policy.meta, "training": {**policy.meta["training"], "iterations": 20}},
+    )
+    assert decayed.curriculum_iteration == 19
+    out = refine_sequence(decayed, clip, actor=push_up).sequence
+    np.testing.assert_array_equal(out.extras["compensation_force"], 0.0)
+    assert out.extras["contact_force"].shape == (FRAMES, 3)
+    assert np.abs(out.extras["contact_force"]).max() > 0.0  # the table or the hand holds it
+    full = refine_sequence(policy, clip, actor=push_up).sequence
+    assert np.abs(full.extras["compensation_force"][1:]).max() > 0.0
+
+
 def test_pd_tracking_uses_no_compensation(clip: Sequence, monkeypatch, tmp_path) -> None:
     monkeypatch.chdir(tmp_path)
     out = pd_tracking(clip).sequence

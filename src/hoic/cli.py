@@ -124,10 +124,22 @@ def _demo(args: argparse.Namespace) -> None:
 
 
 def _audit(args: argparse.Namespace) -> None:
+    from hoic.evaluate.support import force_bookkeeping
     from hoic.physics.audit import audit_file, format_audit_table
 
-    audit = audit_file(args.file, json_path=args.json, plot_path=args.plot)
+    def refinement_numbers(sequence):  # who carries the object, for refined outputs only
+        if "compensation_force" not in sequence.extras:
+            return {}
+        return force_bookkeeping(sequence)
+
+    audit, numbers = audit_file(
+        args.file, json_path=args.json, plot_path=args.plot, extra=refinement_numbers
+    )
     print(format_audit_table(audit))
+    labels = {"comp_share": "compensation share", "contact_support": "contact support"}
+    for key, label in labels.items():
+        if key in numbers:
+            print(f"{label + ' (refinement)':<34}  {numbers[key]:>12.3f}")
     for path in (args.json, args.plot):
         if path is not None:
             print(f"wrote {path}")

@@ -127,7 +127,7 @@ def run_demo(out_dir: Path) -> list[str]:
     result = scripted_grasp(scene)
     png = render_png(scene, out_dir / "banana_grasp.png")
     test_file = bundled_sequences("banana")[0]
-    audit = audit_file(
+    audit, _ = audit_file(
         test_file,
         json_path=out_dir / "banana_test_audit.json",
         plot_path=out_dir / "banana_test_audit.png",

@@ -77,9 +77,9 @@ QP_OPTIMAL, QP_NO_CONTACTS, QP_NO_MODEL, QP_INVALID, QP_FAILED = range(5)
 
 PHYSICS_OFF, PHYSICS_QP, PHYSICS_COMPENSATION, PHYSICS_GROUNDED = 0, 1, 2, 3
 """`post_step` physics modes: no compensation (r_phys = 1), the contact-model QP (the paper's),
-no contact model (the residual is the whole compensation wrench), and the grounded QP (each hand
-contact bounded by its simulated normal force; the other contacts' simulated wrench, the
-table's, taken as it is)."""
+no contact model (the residual is the whole compensation wrench), and the QP on the simulated
+normal forces (`PhysicsModel.BOUNDED` or `GROUNDED`, which `qp_params` tells apart; the other
+contacts' simulated wrench, the table's, is taken off the target as it is)."""
 
 STEP_OK, STEP_NAN, STEP_WARNING, STEP_DAQP, STEP_GROW = range(5)
 """`post_step` results: done; the state is not finite; MuJoCo warned; the compiled QP solver
@@ -499,6 +499,7 @@ def post_step(
     if not all_finite(qpos, qvel):
         return STEP_NAN
     # 1. contacts of the last substep
+    solves = physics_mode in (PHYSICS_QP, PHYSICS_GROUNDED)
     pos, normal, t1, t2, dist, _, _, v_rel, w_rel = read_contacts(
         con_geom,
         con_frame,
@@ -509,10 +510,9 @@ def post_step(
         body_rootid,
         cvel,
         subtree_com,
-        physics_mode in (PHYSICS_QP, PHYSICS_GROUNDED),  # E_rel needs the relative velocities
+        solves,  # E_rel needs the relative velocities
     )
     count = dist.shape[0]
-    solves = physics_mode in (PHYSICS_QP, PHYSICS_GROUNDED)
     if solves and count * int(qp_params[2]) * NUM_EDGES > lower.shape[0]:
         return STEP_GROW
     hand_normal = np.empty(count)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -480,8 +481,11 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
-def write_audit_json(audit: SequenceAudit, path: str | Path) -> None:
-    """Writes `audit.to_json()` atomically (non-finite numbers as null)."""
+def write_audit_json(
+    audit: SequenceAudit, path: str | Path, extra: dict[str, float] | None = None
+) -> None:
+    """Writes `audit.to_json()`, with the `extra` keys added, atomically (non-finite numbers
+    as null)."""
     import json
 
     from hoic.io_utils import write_text_atomic
@@ -493,7 +497,8 @@ def write_audit_json(audit: SequenceAudit, path: str | Path) -> None:
             return None
         return value
 
-    write_text_atomic(path, json.dumps(clean(audit.to_json()), indent=2) + "\n")
+    summary = {**audit.to_json(), **(extra or {})}
+    write_text_atomic(path, json.dumps(clean(summary), indent=2) + "\n")
 
 
 def audit_file(
@@ -502,7 +507,8 @@ def audit_file(
     json_path: str | Path | None = None,
     plot_path: str | Path | None = None,
     config: AuditConfig | None = None,
-) -> SequenceAudit:
+    extra: Callable[[Sequence], dict[str, float]] | None = None,
+) -> tuple[SequenceAudit, dict[str, float]]:
     """Loads a `hoic.sequence/1` file, audits it, and writes the JSON summary and the plot.
 
     Args:
@@ -510,6 +516,11 @@ def audit_file(
         json_path: Where to write `SequenceAudit.to_json()`, or None.
         plot_path: Where to write the PNG of `plot_audit`, or None.
         config: Audit settings.
+        extra: More sequence-level numbers (e.g. those of a refinement's force records) to
+            return and add to the JSON.
+
+    Returns:
+        The audit and the `extra` numbers (empty without `extra`).
 
     Raises:
         SequenceError: If the file is not a valid sequence.
@@ -517,9 +528,11 @@ def audit_file(
     """
     from hoic.data.io import load_sequence
 
-    audit = audit_sequence(load_sequence(path), config)
+    sequence = load_sequence(path)
+    audit = audit_sequence(sequence, config)
+    numbers = extra(sequence) if extra is not None else {}
     if json_path is not None:
-        write_audit_json(audit, json_path)
+        write_audit_json(audit, json_path, numbers)
     if plot_path is not None:
         plot_audit(audit, plot_path)
-    return audit
+    return audit, numbers

@@ -61,7 +61,7 @@ class RefinedFrame:
 
 
 def policy_actor(policy: Policy) -> Actor:
-    """The policy's deterministic action (its mean) (`NumpyMLP`)."""
+    """The policy's deterministic action (its mean), through `NumpyMLP`."""
     mean = NumpyMLP(policy.network.mean)
     mu = policy.normalizer_mean.astype(np.float32)
     sigma = policy.normalizer_std.astype(np.float32)
