@@ -196,9 +196,7 @@ def test_cli_audit_writes_json_and_plot(grasp_sequence, tmp_path, capsys):
     assert out_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_cli_audit_of_a_refinement_reports_who_carries_the_object(
-    grasp_sequence, tmp_path, capsys
-):
+def test_cli_audit_of_a_refinement_reports_who_carries_the_object(grasp_sequence, tmp_path, capsys):
     frames = grasp_sequence.num_frames
     weight = np.array([0.0, 0.0, 1.0])
     refined = dataclasses.replace(

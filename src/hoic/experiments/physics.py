@@ -1,14 +1,17 @@
 """`hoic experiment physics`: which physics reward makes the fingers, not the compensation
 wrench, carry the object.
 
-Four configurations train at the same budget on the same kinematic clips of one object:
+Five configurations train at the same budget on the same kinematic clips of one object:
 
 - ``paper``: the paper's surface-contact residual (edge forces unbounded above);
 - ``paper_decay``: the same, with the compensation curriculum (its scale falls linearly from 1 to
   `PhysicsExperimentConfig.decay_floor` between `decay_start` and `decay_end`, as fractions of
   the run's iterations);
 - ``grounded``: the grounded residual (each contact bounded by its simulated normal force);
-- ``grounded_decay``: the grounded residual with the same curriculum.
+- ``grounded_decay``: the grounded residual with the same curriculum;
+- ``grounded_decay_weight``: the same, with the compensation action in units of the object's
+  weight (`weight_scaled_action`): the authors' 2.5 N per unit is 12 × the box's weight, so the
+  exploration noise alone (σ = 0.1 unit) pushes the box with more than its weight.
 
 Each policy then refines the object's bundled test sequences (ground truth held back for the
 evaluation); the report gives, per configuration and beside the kinematic input, the Phys. ratio,
@@ -33,6 +36,7 @@ import numpy as np
 
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
+from hoic.envs.config import ActionConfig
 from hoic.errors import ConfigError
 from hoic.io_utils import write_text_atomic
 from hoic.physics.surface_contact import PhysicsModel
@@ -40,13 +44,16 @@ from hoic.train import TrainConfig
 
 logger = logging.getLogger(__name__)
 
-VARIANTS: dict[str, tuple[PhysicsModel, bool]] = {
-    "paper": (PhysicsModel.PAPER, False),
-    "paper_decay": (PhysicsModel.PAPER, True),
-    "grounded": (PhysicsModel.GROUNDED, False),
-    "grounded_decay": (PhysicsModel.GROUNDED, True),
+VARIANTS: dict[str, tuple[PhysicsModel, bool, bool]] = {
+    "paper": (PhysicsModel.PAPER, False, False),
+    "paper_decay": (PhysicsModel.PAPER, True, False),
+    "grounded": (PhysicsModel.GROUNDED, False, False),
+    "grounded_decay": (PhysicsModel.GROUNDED, True, False),
+    "grounded_decay_weight": (PhysicsModel.GROUNDED, True, True),
 }
-"""Each configuration's physics model and whether its compensation decays."""
+"""Each configuration's physics model, whether its compensation decays, and whether its
+compensation action is scaled to the object's weight (`weight_scaled_action`) instead of the
+authors' 2.5 N and 0.125 N·m per unit."""
 
 REPORTED = (
     "phys_ratio",
@@ -114,13 +121,27 @@ class PhysicsExperimentConfig:
             )
 
 
+def weight_scaled_action(object_name: str, action: ActionConfig) -> ActionConfig:
+    """`action` with the compensation per action unit set to the object's weight m‖g‖ (N) and
+    m‖g‖ L (N·m), L the half diagonal of its bounding box."""
+    from hoic.physics.audit import characteristic_length
+    from hoic.scene import build_scene
+
+    scene = build_scene(object_name)
+    model = scene.model
+    weight = float(model.body_mass[scene.index.object_body] * np.linalg.norm(model.opt.gravity))
+    return replace(action, force_scale=weight, torque_scale=weight * characteristic_length(scene))
+
+
 def variant_config(config: PhysicsExperimentConfig, variant: str) -> TrainConfig:
     """The training configuration of one variant (a key of `VARIANTS`)."""
     if variant not in VARIANTS:
         raise ConfigError(f"variant = {variant!r} is unknown; use one of {', '.join(VARIANTS)}")
-    bound, decay = VARIANTS[variant]
+    bound, decay, weight_scaled = VARIANTS[variant]
     base = TrainConfig(samples=config.budget, workers=config.workers, seed=config.seed)
     env = replace(base.env, physics=replace(base.env.physics, bound=bound))
+    if weight_scaled:
+        env = replace(env, action=weight_scaled_action(config.object_name, env.action))
     iterations = math.ceil(config.budget / base.batch_size)
     if config.compress_curriculum:
         # The authors' schedule reaches its end after 3,000 iterations (~150 M samples); a
@@ -309,8 +330,14 @@ def run_physics_experiment(
         _train(config, variant, train_data, run, progress)
         runs[variant] = _progress(run)
         policy = out / "policies" / variant
-        export_policy(run, policy)
-        evaluated = _evaluate(config, policy, out / "evaluation" / variant)
+        summary = out / "evaluation" / variant / "summary.json"
+        trained = runs[variant][-1]["iteration"] if runs[variant] else 0
+        evaluated = _cached(summary, trained)
+        if evaluated is None:
+            export_policy(run, policy)
+            evaluated = _evaluate(config, policy, out / "evaluation" / variant)
+            cached = {"iteration": trained, "columns": _finite(evaluated)}
+            write_text_atomic(summary, json.dumps(cached, indent=1))
         results["input"] = evaluated["input"]
         results[variant] = evaluated["hoic"]
     plot = plot_curves(runs, out / "curves.png")
@@ -318,14 +345,29 @@ def run_physics_experiment(
     write_text_atomic(out / "report.md", report)
     payload = {
         "config": dataclasses.asdict(config),
-        "results": {c: {k: _finite(v) for k, v in r.items()} for c, r in results.items()},
+        "results": _finite(results),
         "runs": {v: rows[-1] if rows else {} for v, rows in runs.items()},
     }
     write_text_atomic(out / "results.json", json.dumps(payload, indent=1, default=_finite))
     return payload
 
 
+def _cached(path: Path, iteration: float) -> dict[str, dict[str, float]] | None:
+    """The evaluation a former call wrote for this run's last iteration, or None."""
+    if not path.is_file():
+        return None
+    cached = json.loads(path.read_text(encoding="utf-8"))
+    if cached.get("iteration") != iteration:
+        return None
+    return {
+        column: {k: math.nan if v is None else v for k, v in values.items()}
+        for column, values in cached["columns"].items()
+    }
+
+
 def _finite(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
