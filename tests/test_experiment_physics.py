@@ -30,7 +30,7 @@ def test_variants_differ_only_in_their_switches() -> None:
         train = configs[name]
         assert train.samples == 1_000_000 and train.seed == config.seed
         assert train.env.physics.bound is bound
-        curriculum = train.env.curriculum
+        curriculum = train.run_env.curriculum
         # the authors' 3,000-iteration schedule compressed into the run
         assert curriculum.horizon == iterations
         assert curriculum.phys_rate * iterations == pytest.approx(8e-4 * 3000)

@@ -18,6 +18,7 @@ from hoic.errors import ConfigError, SequenceError
 from hoic.policy import Policy, describe_policy, export_policy
 from hoic.train import PPOConfig, TrainConfig
 from hoic.train.checkpoint import CheckpointError, latest_checkpoint, load_checkpoint
+from hoic.train.config import CompensationDecay
 from hoic.train.inference import NumpyMLP
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
@@ -205,6 +206,18 @@ def test_bad_input_fails_before_any_work(data_dir: Path, tmp_path: Path) -> None
     with pytest.raises(CheckpointError, match="no hoic run"):
         train("box", data_dir, out, TINY, resume=True)
     assert not out.exists()  # nothing half-written
+
+
+def test_compensation_decay_is_resolved_over_the_run() -> None:
+    config = TrainConfig(samples=1_000_000, compensation_decay=CompensationDecay(0.25, 0.75, 0.1))
+    assert config.iterations == 20
+    curriculum = config.run_env.curriculum
+    assert (curriculum.compensation_start, curriculum.compensation_end) == (5, 15)
+    assert curriculum.compensation_factor(20) == pytest.approx(0.1)
+    plain = TrainConfig(compensation_decay=None)
+    assert plain.run_env is plain.env  # no decay: the env's own values
+    with pytest.raises(ConfigError, match="CompensationDecay"):
+        CompensationDecay(start=0.9, end=0.1)
 
 
 def test_each_hand_size_gets_its_own_envs(tmp_path: Path) -> None:

@@ -41,6 +41,7 @@ from hoic.errors import ConfigError
 from hoic.io_utils import write_text_atomic
 from hoic.physics.surface_contact import PhysicsModel
 from hoic.train import TrainConfig
+from hoic.train.config import CompensationDecay
 
 logger = logging.getLogger(__name__)
 
@@ -158,15 +159,10 @@ def variant_config(config: PhysicsExperimentConfig, variant: str) -> TrainConfig
                 hand_rate=full.hand_rate * factor,
             ),
         )
+    decay_config = None
     if decay:
-        curriculum = replace(
-            env.curriculum,
-            compensation_start=round(config.decay_start * iterations),
-            compensation_end=round(config.decay_end * iterations),
-            compensation_floor=config.decay_floor,
-        )
-        env = replace(env, curriculum=curriculum)
-    return replace(base, env=env)
+        decay_config = CompensationDecay(config.decay_start, config.decay_end, config.decay_floor)
+    return replace(base, env=env, compensation_decay=decay_config)
 
 
 def _training_data(config: PhysicsExperimentConfig, out: Path, data: Path | None) -> Path:

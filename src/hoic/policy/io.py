@@ -71,7 +71,7 @@ def export_policy(
         "hidden": list(config.ppo.policy_hidden),
         "log_std": config.ppo.log_std,
         "observation_clip": config.ppo.observation_clip,
-        "env": config_to_dict(config.env),
+        "env": config_to_dict(config.run_env),
         "training": {
             "iterations": state["iteration"],
             "samples": state["samples"],

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from hoic.envs.config import EnvConfig
 from hoic.errors import ConfigError
@@ -103,6 +103,30 @@ class PPOConfig:
 
 
 @dataclass(frozen=True)
+class CompensationDecay:
+    """The compensation curriculum as fractions of a run's iterations: the compensation
+    wrench's scale is 1 until `start`, falls linearly to `floor` at `end` and stays there. The
+    trainer turns it into the env's `Curriculum.compensation_*` iterations (`TrainConfig.run_env`).
+
+    Attributes:
+        start: Fraction of the iterations where the decay begins (0–1).
+        end: Fraction where the floor is reached (start–1).
+        floor: The final factor (0–1; 0: the policy ends without compensation).
+    """
+
+    start: float = 0.25
+    end: float = 0.75
+    floor: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.start <= self.end <= 1.0 and 0.0 <= self.floor <= 1.0):
+            raise ConfigError(
+                f"CompensationDecay(start={self.start}, end={self.end}, floor={self.floor}) is "
+                "invalid; use 0 ≤ start ≤ end ≤ 1 and a floor in [0, 1]"
+            )
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """A training run.
 
@@ -119,6 +143,8 @@ class TrainConfig:
         ray_address: The Ray cluster to join (`ray.init(address=...)`). None follows Ray's own
             rules: ``RAY_ADDRESS``, else a cluster started on this machine with ``ray start``,
             else a new local instance. An already initialised Ray is used as it is.
+        compensation_decay: The compensation curriculum over the run (None: the env's own
+            `Curriculum.compensation_*` values).
     """
 
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -130,6 +156,7 @@ class TrainConfig:
     checkpoint_every: int = 10
     backend: Backend = Backend.LOCAL
     ray_address: str | None = None
+    compensation_decay: CompensationDecay | None = None
 
     def __post_init__(self) -> None:
         for name in ("samples", "workers", "envs_per_worker", "checkpoint_every"):
@@ -146,3 +173,24 @@ class TrainConfig:
     def batch_size(self) -> int:
         """Transitions per iteration."""
         return self.steps_per_env * self.workers * self.envs_per_worker
+
+    @property
+    def iterations(self) -> int:
+        """Iterations of the run (the last one reaches `samples`)."""
+        return -(-self.samples // self.batch_size)
+
+    @property
+    def run_env(self) -> EnvConfig:
+        """`env` with `compensation_decay` turned into curriculum iterations of this run: what
+        the envs train with and what an exported policy refines with."""
+        decay = self.compensation_decay
+        if decay is None:
+            return self.env
+        iterations = self.iterations
+        curriculum = replace(
+            self.env.curriculum,
+            compensation_start=round(decay.start * iterations),
+            compensation_end=round(decay.end * iterations),
+            compensation_floor=decay.floor,
+        )
+        return replace(self.env, curriculum=curriculum)

@@ -428,7 +428,7 @@ def train(
     run_dir = Path(run_dir)
     sequences = load_training_data(object_name, data)
     config = _resumed_config(run_dir, object_name, config) if resume else config or TrainConfig()
-    make_env = ImitationEnvFactory(object_name, sequences, config.env)
+    make_env = ImitationEnvFactory(object_name, sequences, config.run_env)
     envs = config.workers * config.envs_per_worker
     if len(make_env.groups) > envs:
         raise ConfigError(
