@@ -347,6 +347,18 @@ def test_compensation_curriculum_scales_the_wrench(box_ref: Sequence) -> None:
             Curriculum(**bad)
 
 
+def test_compensation_in_units_of_the_objects_weight(box_ref: Sequence) -> None:
+    action = ActionConfig(force_scale=1.0, torque_scale=0.5, weight_units=True)
+    env = HOImitationEnv("box", [box_ref], EnvConfig(action=action))
+    model, body = env.scene.model, env.scene.index.object_body
+    weight = float(model.body_mass[body]) * np.linalg.norm(model.opt.gravity)
+    half_diagonal = 0.5 * np.linalg.norm(env.scene.object.extents)
+    env.reset(options={"sequence": 0, "frame": 0})
+    env.step(np.ones(32))
+    expected = [weight] * 3 + [0.5 * weight * half_diagonal] * 3
+    np.testing.assert_allclose(env.compensation_wrench, expected)
+
+
 def test_compiled_step_matches_the_physics_and_reward_modules(box_env: HOImitationEnv) -> None:
     """The fused post-step against the public contact reader, QP solver, reward and
     termination functions on the same state."""

@@ -6,7 +6,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from hoic.errors import ConfigError
@@ -16,10 +15,8 @@ from hoic.experiments.physics import (
     _cached,
     _report,
     variant_config,
-    weight_scaled_action,
 )
 from hoic.physics.surface_contact import PhysicsModel
-from hoic.scene import build_scene
 
 
 def test_variants_differ_only_in_their_switches() -> None:
@@ -37,23 +34,12 @@ def test_variants_differ_only_in_their_switches() -> None:
         final = curriculum.compensation_factor(iterations)
         assert final == (0.0 if decay else 1.0)
         assert curriculum.compensation_factor(round(0.25 * iterations)) == 1.0
-        assert (train.env.action.force_scale < 1.0) == weighted
+        assert train.env.action.weight_units == weighted
     assert configs["paper"].env.physics.bound is PhysicsModel.PAPER
     with pytest.raises(ConfigError, match="variant"):
         variant_config(config, "mystery")
     with pytest.raises(ConfigError, match="decay_start"):
         PhysicsExperimentConfig(decay_start=0.8, decay_end=0.2)
-
-
-def test_weight_scaled_compensation_is_the_objects_weight() -> None:
-    scene = build_scene("box")
-    body = scene.index.object_body
-    weight = scene.model.body_mass[body] * np.linalg.norm(scene.model.opt.gravity)
-    base = variant_config(PhysicsExperimentConfig(), "paper").env.action
-    action = weight_scaled_action("box", base)
-    assert action.force_scale == pytest.approx(weight)
-    assert 0.0 < action.torque_scale < action.force_scale
-    assert action.root_position_scale == base.root_position_scale
 
 
 def test_report_and_cached_evaluations(tmp_path: Path) -> None:

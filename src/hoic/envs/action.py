@@ -44,6 +44,15 @@ def pd_scales(config: ActionConfig) -> FloatArray:
     )
 
 
-def wrench_scales(config: ActionConfig) -> FloatArray:
-    """Returns the compensation force and torque per action unit (6,), N then N·m."""
-    return np.array([config.force_scale] * 3 + [config.torque_scale] * 3, dtype=np.float64)
+def wrench_scales(config: ActionConfig, weight: float, length: float) -> FloatArray:
+    """Returns the compensation force and torque per action unit (6,), N then N·m.
+
+    Args:
+        config: The action settings.
+        weight: The object's weight m‖g‖ (N), for `ActionConfig.weight_units`.
+        length: Its characteristic length L (m), for `ActionConfig.weight_units`.
+    """
+    force, torque = config.force_scale, config.torque_scale
+    if config.weight_units:
+        force, torque = force * weight, torque * weight * length
+    return np.array([force] * 3 + [torque] * 3, dtype=np.float64)

@@ -45,6 +45,11 @@ class ActionConfig:
             Fig. 5 ablation: off gives 26 action dimensions and r_phys ≡ 1).
         force_scale: Compensation force per action unit (N), world frame.
         torque_scale: Compensation torque per action unit (N·m), world frame.
+        weight_units: Read `force_scale` in units of the object's weight m‖g‖ and
+            `torque_scale` in units of m‖g‖·L (L: half the diagonal of its bounding box)
+            instead of N and N·m. The authors' 2.5 N is 12 × the box's weight, so the
+            exploration noise alone (σ = 0.1 unit) pushes the box with 1.9 × its weight
+            (docs/physics_experiment.md).
     """
 
     root_position_scale: float = 0.1
@@ -53,6 +58,7 @@ class ActionConfig:
     compensation: bool = True
     force_scale: float = 2.5
     torque_scale: float = 0.125
+    weight_units: bool = False
 
     def __post_init__(self) -> None:
         for name in (

@@ -23,6 +23,7 @@ from hoic.envs.reference import Reference, build_reference
 from hoic.envs.reward import pack_reward, physics_value, reward_values
 from hoic.envs.termination import TERMINATION_REASONS, pack_termination
 from hoic.errors import AssetError, ConfigError, SequenceError
+from hoic.physics.audit import characteristic_length
 from hoic.physics.contact_forces import TOTALS_SIZE
 from hoic.physics.contacts import geom_roles
 from hoic.physics.qp import DualSolver
@@ -186,7 +187,12 @@ class HOImitationEnv(gym.Env):
         )
         self._starts = np.cumsum([ref.num_frames - 1 for ref in self.references])
         self._pd_scale = pd_scales(config.action)
-        self._wrench_scale = wrench_scales(config.action)
+        model = self.scene.model
+        weight = float(model.body_mass[index.object_body] * np.linalg.norm(model.opt.gravity))
+        self._full_wrench_scale = wrench_scales(
+            config.action, weight, characteristic_length(self.scene)
+        )
+        self._wrench_scale = self._full_wrench_scale.copy()
         self._compensation_factor = 1.0
         self._bodies = np.concatenate([[index.palm_body], index.hand_bodies[1:]]).astype(np.int64)
         self._sites = index.fingertip_sites.astype(np.int64)
@@ -291,7 +297,7 @@ class HOImitationEnv(gym.Env):
         curriculum = self.config.curriculum
         self.reward_config = curriculum.reward_config(self.config.reward, iteration)
         self._compensation_factor = curriculum.compensation_factor(iteration)
-        self._wrench_scale = self._compensation_factor * wrench_scales(self.config.action)
+        self._wrench_scale = self._compensation_factor * self._full_wrench_scale
         return self.reward_config
 
     @property

@@ -10,7 +10,7 @@ Five configurations train at the same budget on the same kinematic clips of one 
 - ``grounded``: the grounded residual (each contact bounded by its simulated normal force);
 - ``grounded_decay``: the grounded residual with the same curriculum;
 - ``grounded_decay_weight``: the same, with the compensation action in units of the object's
-  weight (`weight_scaled_action`): the authors' 2.5 N per unit is 12 × the box's weight, so the
+  weight (`ActionConfig.weight_units`): the authors' 2.5 N per unit is 12 × the box's weight, so the
   exploration noise alone (σ = 0.1 unit) pushes the box with more than its weight.
 
 Each policy then refines the object's bundled test sequences (ground truth held back for the
@@ -36,7 +36,6 @@ import numpy as np
 
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
-from hoic.envs.config import ActionConfig
 from hoic.errors import ConfigError
 from hoic.io_utils import write_text_atomic
 from hoic.physics.surface_contact import PhysicsModel
@@ -53,10 +52,12 @@ VARIANTS: dict[str, tuple[PhysicsModel, bool, bool]] = {
     "grounded_decay_weight": (PhysicsModel.GROUNDED, True, True),
 }
 """Each configuration's physics model, whether its compensation decays, and whether its
-compensation action is scaled to the object's weight (`weight_scaled_action`) instead of the
-authors' 2.5 N and 0.125 N·m per unit."""
+compensation action is in units of the object's weight (`ActionConfig.weight_units`) instead of
+the authors' 2.5 N and 0.125 N·m per unit."""
 
 REPORTED = (
+    "ape_px",
+    "obj_iou",
     "phys_ratio",
     "contact_support",
     "comp_share",
@@ -122,18 +123,6 @@ class PhysicsExperimentConfig:
             )
 
 
-def weight_scaled_action(object_name: str, action: ActionConfig) -> ActionConfig:
-    """`action` with the compensation per action unit set to the object's weight m‖g‖ (N) and
-    m‖g‖ L (N·m), L the half diagonal of its bounding box."""
-    from hoic.physics.audit import characteristic_length
-    from hoic.scene import build_scene
-
-    scene = build_scene(object_name)
-    model = scene.model
-    weight = float(model.body_mass[scene.index.object_body] * np.linalg.norm(model.opt.gravity))
-    return replace(action, force_scale=weight, torque_scale=weight * characteristic_length(scene))
-
-
 def variant_config(config: PhysicsExperimentConfig, variant: str) -> TrainConfig:
     """The training configuration of one variant (a key of `VARIANTS`)."""
     if variant not in VARIANTS:
@@ -141,8 +130,10 @@ def variant_config(config: PhysicsExperimentConfig, variant: str) -> TrainConfig
     bound, decay, weight_scaled = VARIANTS[variant]
     base = TrainConfig(samples=config.budget, workers=config.workers, seed=config.seed)
     env = replace(base.env, physics=replace(base.env.physics, bound=bound))
-    if weight_scaled:
-        env = replace(env, action=weight_scaled_action(config.object_name, env.action))
+    if weight_scaled:  # one unit: the object's weight (and that times its half diagonal)
+        env = replace(
+            env, action=replace(env.action, force_scale=1.0, torque_scale=1.0, weight_units=True)
+        )
     iterations = math.ceil(config.budget / base.batch_size)
     if config.compress_curriculum:
         # The authors' schedule reaches its end after 3,000 iterations (~150 M samples); a
