@@ -76,7 +76,8 @@ def main() -> None:
     args = parser.parse_args()
     if not args.plot_only:
         data = _clip(args.out.parent / f"{args.out.name}_data")
-        config = dataclasses.replace(TrainConfig(), samples=args.samples)
+        # the documented curve predates the compensation decay; keep it comparable
+        config = dataclasses.replace(TrainConfig(), samples=args.samples, compensation_decay=None)
         resume = latest_checkpoint(args.out) is not None
         train("box", data, args.out, None if resume else config, resume=resume)
     rows = _rows(args.out)

@@ -144,7 +144,10 @@ class TrainConfig:
             rules: ``RAY_ADDRESS``, else a cluster started on this machine with ``ray start``,
             else a new local instance. An already initialised Ray is used as it is.
         compensation_decay: The compensation curriculum over the run (None: the env's own
-            `Curriculum.compensation_*` values).
+            `Curriculum.compensation_*` values). By default the compensation falls from full to
+            none between 25 % and 75 % of the run: the physics experiment's best configuration
+            (docs/physics_experiment.md: contact support 0.98 and Phys. ratio 97.6 % on the box
+            test sequences, against 0.03 and 82.5 % with the compensation always on).
     """
 
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -156,7 +159,7 @@ class TrainConfig:
     checkpoint_every: int = 10
     backend: Backend = Backend.LOCAL
     ray_address: str | None = None
-    compensation_decay: CompensationDecay | None = None
+    compensation_decay: CompensationDecay | None = field(default_factory=CompensationDecay)
 
     def __post_init__(self) -> None:
         for name in ("samples", "workers", "envs_per_worker", "checkpoint_every"):
