@@ -134,7 +134,7 @@ def variant_config(config: PhysicsExperimentConfig, variant: str) -> TrainConfig
         env = replace(
             env, action=replace(env.action, force_scale=1.0, torque_scale=1.0, weight_units=True)
         )
-    iterations = math.ceil(config.budget / base.batch_size)
+    iterations = base.iterations
     if config.compress_curriculum:
         # The authors' schedule reaches its end after 3,000 iterations (~150 M samples); a
         # budget of a few million samples would see only its start, where r_phys ≈ 1 for
@@ -175,7 +175,9 @@ def _progress(run: Path) -> list[dict[str, float]]:
         return [{k: float(v) if v else math.nan for k, v in r.items()} for r in csv.DictReader(f)]
 
 
-def _train(config: PhysicsExperimentConfig, variant: str, data: Path, run: Path, progress: bool):
+def _train(
+    config: PhysicsExperimentConfig, variant: str, data: Path, run: Path, progress: bool
+) -> None:
     from hoic.train.checkpoint import latest_checkpoint
     from hoic.train.trainer import train
 
