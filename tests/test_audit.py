@@ -13,7 +13,6 @@ import pytest
 from hoic import constants as C
 from hoic.cli import main
 from hoic.data import Sequence, save_sequence
-from hoic.demo import scripted_grasp
 from hoic.physics.audit import (
     AuditConfig,
     audit_sequence,
@@ -25,6 +24,7 @@ from hoic.physics.penetration import MeshSDF
 from hoic.rotations import quat_from_axis_angle
 from hoic.scene import build_scene, frame_state, read_state, set_state
 from hoic.scene.build import home_state
+from scripted_grasp import scripted_grasp
 
 FPS = 30.0
 POSE_FIELDS = ("hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat")

@@ -117,10 +117,23 @@ def _scene(args: argparse.Namespace) -> None:
 
 
 def _demo(args: argparse.Namespace) -> None:
-    from hoic.demo import run_demo
+    import time
 
-    for line in run_demo(Path(args.out)):
-        print(line)
+    from hoic.demo import DemoConfig, format_summary, run_demo
+
+    start = time.perf_counter()
+    config = DemoConfig(
+        objects=tuple(args.objects.split(",")),
+        workers=args.workers,
+        frames=args.frames,
+        video=not args.no_video,
+        policies=args.policies,
+    )
+    results = run_demo(args.out, config)
+    print(format_summary(results))
+    for result in results:
+        print(f"{result.object_name}: wrote {', '.join(p.name for p in result.files)}")
+    print(f"wrote {args.out}/summary.md and summary.json in {time.perf_counter() - start:.0f} s")
 
 
 def _audit(args: argparse.Namespace) -> None:
@@ -238,16 +251,25 @@ def _policy_info(args: argparse.Namespace) -> None:
     print(describe_policy(args.policy))
 
 
-def _experiment_physics(args: argparse.Namespace) -> None:
-    from hoic.experiments.physics import PhysicsExperimentConfig, run_physics_experiment
+def _experiment_ablation(args: argparse.Namespace) -> None:
+    import importlib
 
-    config = PhysicsExperimentConfig(
-        object_name=args.object, budget=args.budget, workers=args.workers
-    )
+    from hoic.experiments.ablation import AblationConfig, run_ablation
+
+    module = importlib.import_module(f"hoic.experiments.{args.experiment_command}")
+    config = AblationConfig(object_name=args.object, budget=args.budget, workers=args.workers)
     variants = tuple(args.variants.split(",")) if args.variants else None
-    kwargs = {"variants": variants} if variants else {}
-    run_physics_experiment(config, args.out, data=args.data, **kwargs)
-    print(f"wrote {args.out / 'report.md'}, {args.out / 'results.json'}, {args.out / 'curves.png'}")
+    run_ablation(module.ABLATION, config, args.out, data=args.data, variants=variants)
+    print(f"wrote {args.out / 'report.md'} (its figures beside it) and results.json")
+
+
+def _experiment_table2(args: argparse.Namespace) -> None:
+    from hoic.experiments.table2 import Table2Config, run_table2, table2_markdown
+
+    config = Table2Config(objects=tuple(args.objects.split(",")), iou_scale=args.iou_scale)
+    results = run_table2(config, args.out, policies=args.policies, sequences=args.sequences)
+    print(table2_markdown(results["objects"]))
+    print(f"wrote {args.out / 'table2.md'}, {args.out / 'results.json'}")
 
 
 def _add_generation_options(parser: argparse.ArgumentParser) -> None:
@@ -435,21 +457,59 @@ def _build_parser() -> argparse.ArgumentParser:
     experiment_commands = experiment.add_subparsers(
         dest="experiment_command", required=True, metavar="EXPERIMENT"
     )
-    physics = add(
+    ablations = {  # the modules of hoic.experiments that define an ABLATION
+        "physics": "paper vs grounded physics reward, with and without compensation decay",
+        "table1": "look-ahead ablation (paper Table 1): N = 1, 5, 10 future frames",
+        "table3": "contact-model ablation (paper Table 3): none, point, surface",
+        "fig5": "compensation ablation (paper Fig. 5): none, always on, decaying",
+    }
+    for name, help_text in ablations.items():
+        ablation = add(experiment_commands, name, _experiment_ablation, help_text)
+        ablation.add_argument("--object", default="box", help="object (default box)")
+        ablation.add_argument(
+            "--budget", type=int, default=1_500_000, help="samples per run (default 1,500,000)"
+        )
+        ablation.add_argument("--workers", type=int, default=2, help="rollout workers (default 2)")
+        ablation.add_argument(
+            "--data", type=Path, help="kinematic training clips (default: written)"
+        )
+        ablation.add_argument(
+            "--variants", help="comma-separated subset of the variants (default: all)"
+        )
+        ablation.add_argument(
+            "--out", type=Path, default=Path(f"runs/{name}"), help=f"output folder (runs/{name})"
+        )
+    table2 = add(
         experiment_commands,
-        "physics",
-        _experiment_physics,
-        "paper vs grounded physics reward, with and without compensation decay",
+        "table2",
+        _experiment_table2,
+        "paper Table 2: each object's policy on its test sequences, with the baselines",
     )
-    physics.add_argument("--object", default="box", help="object (default box)")
-    physics.add_argument("--budget", type=int, default=1_500_000, help="samples per run")
-    physics.add_argument("--workers", type=int, default=2, help="rollout workers (default 2)")
-    physics.add_argument("--data", type=Path, help="kinematic training clips (default: written)")
-    physics.add_argument("--variants", help="comma-separated subset of the four configurations")
-    physics.add_argument("--out", type=Path, default=Path("runs/physics"), help="output folder")
+    table2.add_argument(
+        "--objects", default="box,bottle,banana", help="comma-separated objects (default all 3)"
+    )
+    table2.add_argument(
+        "--policies", type=Path, help="folder of OBJECT.json + .safetensors (default: bundled)"
+    )
+    table2.add_argument(
+        "--sequences", type=Path, help="folder of OBJECT_*.npz test sequences (default: bundled)"
+    )
+    table2.add_argument(
+        "--iou-scale", type=float, default=0.5, help="IoU mask resolution relative to the camera"
+    )
+    table2.add_argument(
+        "--out", type=Path, default=Path("runs/table2"), help="output folder (runs/table2)"
+    )
 
-    demo = add(commands, "demo", _demo, "run the demonstration on the bundled data")
-    demo.add_argument("--out", default="demo-output", help="output folder")
+    demo = add(
+        commands, "demo", _demo, "refine and evaluate each bundled test sequence (make demo)"
+    )
+    demo.add_argument("--out", type=Path, default=Path("demo-output"), help="output folder")
+    demo.add_argument("--objects", default="box,bottle,banana", help="comma-separated objects")
+    demo.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    demo.add_argument("--frames", type=int, help="only the first FRAMES frames of each sequence")
+    demo.add_argument("--no-video", action="store_true", help="skip compare.mp4")
+    demo.add_argument("--policies", type=Path, help="folder of OBJECT policies (default: bundled)")
     return parser
 
 

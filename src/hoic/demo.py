@@ -1,142 +1,184 @@
-"""The demonstration behind `make demo`: a scripted grasp of the banana, rendered to a PNG.
+"""The main job behind `make demo`: each bundled object's test sequence refined by its bundled
+policy and evaluated against the kinematic input and the baselines.
 
-The learned refinement replaces this script once trained policies are bundled; until then it
-shows the pieces that exist: the hand, an object with its convex decomposition, the scene, PD
-control through MuJoCo's actuators, contacts and offscreen rendering.
+Per object, into ``OUT/OBJECT/``: ``refined.npz`` (the refinement, `hoic.sequence/1`),
+``table.md``, ``table.csv`` and ``metrics.json`` (the `hoic evaluate` outputs, Table 2 of the
+paper: input / smoothing / PD only / hoic), ``frames.png`` (per-frame plots), ``compare.mp4``
+(input and refinement side by side) and ``targets.md`` (the acceptance targets, `hoic.evaluate.
+targets`). ``OUT/summary.md`` and ``OUT/summary.json`` gather every object. The objects run in
+parallel worker processes.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import logging
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
-import numpy as np
-
-from hoic import constants as C
-from hoic.render.offscreen import render_png
-from hoic.rotations import quat_from_axis_angle
-from hoic.scene import HandObjectState, Scene, build_scene, set_state
+from hoic.io_utils import write_text_atomic
 
 logger = logging.getLogger(__name__)
 
-# The grasp: hand pose relative to the object lying on the table, thumb pre-shape, closed-hand
-# finger targets (beyond the contact pose, so that the servos squeeze), all rad in
-# `constants.HAND_JOINTS` order per finger (abduction, then three flexion joints). Found by a
-# small random search over these values that maximised the banana's lift with < 2 mm slip.
-_ROOT_OFFSET = np.array([0.027, -0.08, 0.047])
-_PRESHAPE_THUMB = (-0.07, 0.91, -0.88, -0.78)
-_GRASP_TARGETS: dict[str, tuple[float, float, float, float]] = {
-    "index": (0.0, 0.89, 1.09, 1.0),
-    "middle": (0.0, 0.89, 1.09, 1.0),
-    "ring": (0.0, 0.89, 1.09, 1.0),
-    "little": (0.0, 0.89, 1.09, 1.0),
-    "thumb": (-0.6, -0.36, -0.24, -0.64),
-}
-_LIFT = 0.15
-"""Height the hand's root target rises after closing (m)."""
+DEMO_OBJECTS: tuple[str, ...] = ("box", "bottle", "banana")
+"""The objects of the demo, each with a bundled policy and bundled test sequences."""
 
 
 @dataclass(frozen=True)
-class GraspResult:
-    """What the scripted grasp achieved.
+class DemoConfig:
+    """Settings of `run_demo`.
 
     Attributes:
-        lift: Height the object's body origin rose (m).
-        hand_contacts: Hand–object contacts at the end.
-        warnings: MuJoCo warnings raised during the run.
+        objects: The objects to refine (each needs a bundled policy and test sequence).
+        workers: Worker processes (one object each at a time); at most the number of objects.
+        frames: Refine only the first `frames` frames of each sequence; all when None.
+        video: Write ``compare.mp4``.
+        iou_scale: Resolution of the IoU masks relative to the camera (as `hoic evaluate`).
+        policies: A folder of ``OBJECT.safetensors`` + ``OBJECT.json`` policies to use instead
+            of the bundled ones, or None.
     """
 
-    lift: float
-    hand_contacts: int
-    warnings: int
+    objects: tuple[str, ...] = DEMO_OBJECTS
+    workers: int = 2
+    frames: int | None = None
+    video: bool = True
+    iou_scale: float = 0.5
+    policies: Path | None = None
 
 
-def _hand_object_contacts(scene: Scene) -> int:
-    hand = set(scene.index.hand_geoms.tolist())
-    obj = set(scene.index.object_geoms.tolist())
-    return sum(
-        1
-        for c in scene.data.contact[: scene.data.ncon]
-        if (c.geom1 in hand and c.geom2 in obj) or (c.geom2 in hand and c.geom1 in obj)
-    )
+@dataclass(frozen=True)
+class ObjectDemo:
+    """What the demo did for one object.
 
-
-def _step_towards(scene: Scene, target: np.ndarray, seconds: float) -> None:
-    """Moves the actuator targets linearly from their current values to `target`."""
-    actuators = scene.index.actuators
-    start = scene.data.ctrl[actuators].copy()
-    steps = max(1, round(seconds / scene.model.opt.timestep))
-    for k in range(1, steps + 1):
-        scene.data.ctrl[actuators] = start + (target - start) * k / steps
-        mujoco.mj_step(scene.model, scene.data)
-
-
-def scripted_grasp(scene: Scene) -> GraspResult:
-    """Grasps the object lying on the table from above, lifts it 15 cm and holds it.
-
-    Args:
-        scene: A scene built with a table; the object is placed on it.
+    Attributes:
+        object_name: The object.
+        sequence: The bundled test sequence's file name.
+        table: The evaluation table (Markdown).
+        metrics: ``{metric: {column: value}}`` (``metrics.json``'s ``metrics``).
+        targets: The acceptance targets (Markdown).
+        targets_met: How many targets are met, of how many.
+        resets: Times the refinement was put back on the input.
+        seconds: Wall time of this object (s).
+        files: The files written.
     """
-    table = scene.config.table_height or 0.0
-    half_thickness = float(np.ptp(scene.object.visual_vertices[:, 0])) / 2
-    x, y, _ = scene.config.workspace
-    # Lie the object down along world x: body z (its long axis) → world x, body x → world −z.
-    lying = quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), np.pi / 2)
-    obj_pos = np.array([x, y, table + half_thickness + 0.001])
-    joints = np.zeros(C.NUM_FINGER_JOINTS)
-    joints[16:] = _PRESHAPE_THUMB
-    start = HandObjectState(
-        hand_root_pos=obj_pos + _ROOT_OFFSET,
-        hand_root_quat=np.array([1.0, 0.0, 0.0, 0.0]),
-        hand_joints=joints,
-        obj_pos=obj_pos,
-        obj_quat=lying,
+
+    object_name: str
+    sequence: str
+    table: str
+    metrics: dict[str, dict[str, float | None]]
+    targets: str
+    targets_met: tuple[int, int]
+    resets: int
+    seconds: float
+    files: list[Path]
+
+
+def demo_object(object_name: str, out_dir: Path, config: DemoConfig) -> ObjectDemo:
+    """Refines and evaluates one object's first bundled test sequence (see the module doc).
+
+    Raises:
+        AssetError: No bundled policy or test sequence for the object.
+    """
+    from hoic.data import load_sequence, save_sequence
+    from hoic.data.bundled import bundled_sequences
+    from hoic.evaluate.metrics import MetricsConfig
+    from hoic.evaluate.runner import EvaluationConfig, evaluate_refinement
+    from hoic.evaluate.targets import check_targets, format_checks
+    from hoic.policy import Policy
+    from hoic.policy.bundled_policies import bundled_policy_path
+    from hoic.refine import refine_sequence
+
+    start = time.perf_counter()
+    policy_path = (
+        bundled_policy_path(object_name)
+        if config.policies is None
+        else config.policies / object_name
     )
-    set_state(scene, start)
-    z0 = float(scene.data.xpos[scene.index.object_body, 2])
-    target = scene.data.ctrl[scene.index.actuators].copy()
-    _step_towards(scene, target, 0.2)
-    target[6:] = np.concatenate([_GRASP_TARGETS[f] for f in C.FINGERS])
-    _step_towards(scene, target, 0.6)
-    target[2] += _LIFT
-    _step_towards(scene, target, 0.6)
-    _step_towards(scene, target, 0.3)
-    return GraspResult(
-        lift=float(scene.data.xpos[scene.index.object_body, 2]) - z0,
-        hand_contacts=_hand_object_contacts(scene),
-        warnings=int(sum(w.number for w in scene.data.warning)),
+    policy = Policy.load(policy_path)
+    path = bundled_sequences(object_name)[0]
+    source = load_sequence(path)
+    if config.frames is not None:
+        source = source.slice_frames(0, config.frames)
+    folder = out_dir / object_name
+    refined = refine_sequence(policy, dataclasses.replace(source, gt={}))  # truth held back
+    files = [save_sequence(refined.sequence, folder / "refined.npz")]
+    evaluation = EvaluationConfig(
+        baselines=True, video=config.video, metrics=MetricsConfig(iou_scale=config.iou_scale)
+    )
+    result = evaluate_refinement(source, refined.sequence, folder, evaluation)
+    files += result.files
+    metrics = result.table.to_json()["metrics"]
+    checks = check_targets(metrics)
+    targets = format_checks(checks)
+    write_text_atomic(folder / "targets.md", targets + "\n")
+    files.append(folder / "targets.md")
+    return ObjectDemo(
+        object_name=object_name,
+        sequence=path.name,
+        table=result.table.to_markdown(),
+        metrics=metrics,
+        targets=targets,
+        targets_met=(sum(c.met for c in checks), len(checks)),
+        resets=refined.num_resets,
+        seconds=time.perf_counter() - start,
+        files=files,
     )
 
 
-def run_demo(out_dir: Path) -> list[str]:
-    """Runs the scripted banana grasp and renders the final frame, then audits a bundled test
-    sequence (the tracker's output against its ground truth).
+def run_demo(out_dir: str | os.PathLike[str], config: DemoConfig | None = None) -> list[ObjectDemo]:
+    """Runs the demo for every object and writes ``summary.md`` and ``summary.json``.
 
     Args:
-        out_dir: Folder for the outputs (created).
+        out_dir: The output folder (created).
+        config: Settings; `DemoConfig()` when None.
 
     Returns:
-        Lines that describe what was written.
+        One result per object, in `config.objects` order.
     """
-    from hoic.data.bundled import bundled_sequences
-    from hoic.physics.audit import audit_file, format_audit_table
+    config = config or DemoConfig()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    workers = max(1, min(config.workers, len(config.objects)))
+    if workers == 1:
+        results = [demo_object(name, out, config) for name in config.objects]
+    else:  # fresh interpreters: each worker makes its own OpenGL context
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            futures = [pool.submit(demo_object, name, out, config) for name in config.objects]
+            results = [f.result() for f in futures]
+    write_text_atomic(out / "summary.md", format_summary(results))
+    summary = {
+        r.object_name: {
+            "sequence": r.sequence,
+            "metrics": r.metrics,
+            "targets_met": list(r.targets_met),
+            "resets": r.resets,
+            "seconds": r.seconds,
+        }
+        for r in results
+    }
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=1, allow_nan=False))
+    return results
 
-    scene = build_scene("banana")
-    result = scripted_grasp(scene)
-    png = render_png(scene, out_dir / "banana_grasp.png")
-    test_file = bundled_sequences("banana")[0]
-    audit, _ = audit_file(
-        test_file,
-        json_path=out_dir / "banana_test_audit.json",
-        plot_path=out_dir / "banana_test_audit.png",
-    )
-    return [
-        f"banana lifted {100 * result.lift:.1f} cm with {result.hand_contacts} hand contacts "
-        f"({result.warnings} MuJoCo warnings)",
-        f"wrote {png}",
-        f"physics audit of the bundled test sequence {test_file.name} (tracker input vs truth):",
-        format_audit_table(audit),
-        f"wrote {out_dir / 'banana_test_audit.json'} and {out_dir / 'banana_test_audit.png'}",
-    ]
+
+def format_summary(results: list[ObjectDemo]) -> str:
+    """Every object's table and targets as Markdown."""
+    parts = []
+    for r in results:
+        met, total = r.targets_met
+        parts += [
+            f"## {r.object_name} ({r.sequence}: {r.resets} resets to the input, {r.seconds:.0f} s)",
+            "",
+            r.table,
+            "",
+            f"Targets met: {met} of {total}",
+            "",
+            r.targets,
+            "",
+        ]
+    return "\n".join(parts)

@@ -18,8 +18,10 @@ Every frame counts, `valid` or not. `sequence_metrics` always returns every key 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import mujoco
@@ -397,29 +399,43 @@ def object_iou(
 def _object_iou(
     sequence: Sequence, truth: Sequence, camera: PinholeCamera, scale: float
 ) -> FloatArray:
+    return _object_ious([sequence], truth, camera, scale)[0]
+
+
+def _object_ious(
+    motions: list[Sequence], truth: Sequence, camera: PinholeCamera, scale: float
+) -> list[FloatArray]:
+    """`object_iou` of several motions against one truth, rendering each truth frame once."""
     from hoic.render.offscreen import SceneRenderer, scene_with_camera
 
-    scenes, motions = [], []
-    for motion in (sequence, truth):
-        config = SceneConfig(hand=HandConfig(scale=motion.hand_scale), table_height=None)
-        scene = scene_with_camera(motion.object, camera.K, camera.T_cw, camera.image_size, config)
-        scenes.append(scene)
-        motions.append(_motion_qpos(scene, _poses(motion)))
-    iou = np.empty(sequence.num_frames)
-    with (
-        SceneRenderer(scenes[0], scale=scale) as first,
-        SceneRenderer(scenes[1], scale=scale) as second,
-    ):
-        renderers = (first, second)
-        for t in range(sequence.num_frames):
-            masks = []
-            for scene, renderer, (hand, obj) in zip(scenes, renderers, motions, strict=True):
-                scene.data.qpos[scene.index.hand_qpos] = hand[t]
-                scene.data.qpos[scene.index.object_qpos] = obj[t]
-                mujoco.mj_kinematics(scene.model, scene.data)
-                masks.append(renderer.segment() == scene.index.object_visual_geom)
-            iou[t] = mask_iou(*masks)
-    return iou
+    scenes: dict[float, Scene] = {}  # one scene per hand size; each motion poses it in turn
+    for motion in (truth, *motions):
+        if motion.hand_scale not in scenes:
+            config = SceneConfig(hand=HandConfig(scale=motion.hand_scale), table_height=None)
+            scenes[motion.hand_scale] = scene_with_camera(
+                motion.object, camera.K, camera.T_cw, camera.image_size, config
+            )
+    poses = [_motion_qpos(scenes[m.hand_scale], _poses(m)) for m in (truth, *motions)]
+    ious = [np.empty(truth.num_frames) for _ in motions]
+    with contextlib.ExitStack() as stack:
+        renderers = {
+            key: stack.enter_context(SceneRenderer(scene, scale=scale, antialias=False))
+            for key, scene in scenes.items()
+        }
+
+        def silhouette(motion: Sequence, hand: FloatArray, obj: FloatArray) -> NDArray[np.bool_]:
+            scene = scenes[motion.hand_scale]
+            scene.data.qpos[scene.index.hand_qpos] = hand
+            scene.data.qpos[scene.index.object_qpos] = obj
+            mujoco.mj_kinematics(scene.model, scene.data)
+            return renderers[motion.hand_scale].geom_mask(scene.index.object_visual_geom)
+
+        for t in range(truth.num_frames):
+            truth_mask = silhouette(truth, poses[0][0][t], poses[0][1][t])
+            for k, motion in enumerate(motions):
+                hand, obj = poses[k + 1]
+                ious[k][t] = mask_iou(silhouette(motion, hand[t], obj[t]), truth_mask)
+    return ious
 
 
 def physics_audit(sequence: Sequence, config: AuditConfig | None = None) -> MotionAudit:
@@ -461,10 +477,60 @@ def evaluate_sequence(
         RenderError: `config.render_iou` is set and there is no offscreen OpenGL context.
     """
     config = config or MetricsConfig()
-    num = sequence.num_frames
     truth = None
     if ground_truth is not None or all(name in sequence.gt for name in POSE_FIELDS):
         truth = resolve_ground_truth(sequence, ground_truth)
+    return _evaluate(sequence, truth, config, None)
+
+
+def evaluate_sequences(
+    sequences: Mapping[str, Sequence],
+    ground_truth: Sequence,
+    config: MetricsConfig | None = None,
+) -> dict[str, SequenceEvaluation]:
+    """`evaluate_sequence` of several motions against one truth (a refinement and its
+    baselines): the same numbers, with each frame of the truth's silhouette rendered once.
+
+    Args:
+        sequences: The evaluated sequences by name.
+        ground_truth: Their truth (e.g. `ground_truth_of(input_sequence)`).
+        config: Settings; `MetricsConfig()` when None.
+
+    Raises:
+        SequenceError: `ground_truth` does not match a sequence (see `resolve_ground_truth`).
+        RenderError: `config.render_iou` is set and there is no offscreen OpenGL context.
+    """
+    config = config or MetricsConfig()
+    truths = {name: resolve_ground_truth(s, ground_truth) for name, s in sequences.items()}
+    ious: dict[str, FloatArray] = {}
+    if config.render_iou:
+        groups: dict[bytes, tuple[PinholeCamera, list[str]]] = {}  # by camera
+        for name, sequence in sequences.items():
+            camera = _find_camera(sequence, ground_truth)
+            if camera is not None:
+                key = b"".join(
+                    np.ascontiguousarray(a).tobytes() for a in dataclasses.astuple(camera)
+                )
+                groups.setdefault(key, (camera, []))[1].append(name)
+        for camera, names in groups.values():
+            motions = [sequences[name] for name in names]
+            values = _object_ious(motions, ground_truth, camera, config.iou_scale)
+            ious.update(zip(names, values, strict=True))
+    return {
+        name: _evaluate(sequence, truths[name], config, ious.get(name))
+        for name, sequence in sequences.items()
+    }
+
+
+def _evaluate(
+    sequence: Sequence,
+    truth: Sequence | None,
+    config: MetricsConfig,
+    iou: FloatArray | None,
+) -> SequenceEvaluation:
+    """`evaluate_sequence` given the resolved truth and, when already rendered, the IoU."""
+    num = sequence.num_frames
+    rendered = iou
     tip_err, mpjpe, pos_err, rot_err, ape, iou = (np.full(num, np.nan) for _ in range(6))
     ape_tips = np.zeros(num, dtype=np.int64)
     if truth is not None:
@@ -479,7 +545,9 @@ def evaluate_sequence(
         if camera is not None:
             errors = pixel_errors(points[:, _FIRST_TIP:], truth_points[:, _FIRST_TIP:], camera)
             ape, ape_tips = _ape_per_frame(errors)
-            if config.render_iou:
+            if rendered is not None:
+                iou = rendered
+            elif config.render_iou:
                 iou = _object_iou(sequence, truth, camera, config.iou_scale)
     audit = physics_audit(sequence, config.audit)
     frames = FrameMetrics(

@@ -20,6 +20,7 @@ from hoic.evaluate.metrics import (
     MetricsConfig,
     SequenceEvaluation,
     evaluate_sequence,
+    evaluate_sequences,
     ground_truth_of,
 )
 from hoic.evaluate.report import MetricTable, plot_frames, write_csv, write_json, write_markdown
@@ -38,12 +39,15 @@ class EvaluationConfig:
         metrics: The metric settings (IoU rendering and its resolution, the audit).
         smoothing: The smoothing baseline's settings.
         video: Write ``compare.mp4``: the input and the refinement side by side.
+        video_antialias: Multisample the video's panels (about 3 × the render time with
+            software OpenGL).
     """
 
     baselines: bool = False
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     video: bool = True
+    video_antialias: bool = True
 
 
 @dataclass(frozen=True)
@@ -142,10 +146,11 @@ def evaluate_refinement(
         sequences["smoothing"] = smooth_and_push_out(kinematic, config.smoothing)
         sequences["pd_only"] = pd_tracking(kinematic).sequence
     sequences["hoic"] = refined
-    evaluations = {}
-    for column, sequence in sequences.items():
-        logger.info("evaluating %s", column)
-        evaluations[column] = evaluate_sequence(sequence, truth, config.metrics)
+    logger.info("evaluating %s", ", ".join(sequences))
+    if truth is None:
+        evaluations = {c: evaluate_sequence(s, None, config.metrics) for c, s in sequences.items()}
+    else:
+        evaluations = evaluate_sequences(sequences, truth, config.metrics)
     scene = build_scene(source.object)
     results = {column: dict(e.summary) for column, e in evaluations.items()}
     for column, sequence in sequences.items():  # NaN for the kinematic columns
@@ -163,9 +168,12 @@ def evaluate_refinement(
         ),
     ]
     if config.video:
-        from hoic.render.video import render_comparison
+        from hoic.render.video import RenderConfig, render_comparison
 
+        render = RenderConfig(antialias=config.video_antialias)
         files.append(
-            render_comparison([kinematic, refined], out / "compare.mp4", ["input", "hoic"])
+            render_comparison(
+                [kinematic, refined], out / "compare.mp4", ["input", "hoic"], config=render
+            )
         )
     return EvaluationResult(table, evaluations, sequences, files)

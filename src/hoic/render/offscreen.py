@@ -84,13 +84,22 @@ class SceneRenderer:
             front of them).
         scale: Image size relative to the tracker camera's (0 < scale ≤ 1): the same view at a
             lower resolution.
+        antialias: Multisample the image (the model's ``vis.quality.offsamples``). Off, a
+            software (llvmpipe) render of the tracker camera's image takes about a third of the
+            time, and segmentation masks have no blended edge pixels.
 
     Raises:
         ConfigError: If `scale` is outside (0, 1].
         RenderError: If no OpenGL context can be made, or a ghost is of another object.
     """
 
-    def __init__(self, scene: Scene, ghosts: Sequence[Ghost] = (), scale: float = 1.0) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        ghosts: Sequence[Ghost] = (),
+        scale: float = 1.0,
+        antialias: bool = True,
+    ) -> None:
         if not 0.0 < scale <= 1.0:
             raise ConfigError(
                 f"scale={scale!r}: the offscreen buffer holds at most the camera's image; "
@@ -107,6 +116,10 @@ class SceneRenderer:
         self._no_sites.sitegroup[:] = 0
         camera = scene.config.camera
         width, height = max(1, round(camera.width * scale)), max(1, round(camera.height * scale))
+        quality = scene.model.vis.quality
+        samples = quality.offsamples  # read when the context is made; restored after
+        if not antialias:
+            quality.offsamples = 0
         try:
             self._renderer = mujoco.Renderer(scene.model, height=height, width=width)
         except Exception as err:  # MuJoCo raises several types when no GL context can be made
@@ -114,6 +127,8 @@ class SceneRenderer:
                 f"could not create an offscreen OpenGL context ({err}); install libegl1 "
                 "libegl-mesa0 libgl1-mesa-dri and set MUJOCO_GL=egl"
             ) from err
+        finally:
+            quality.offsamples = samples
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
 
     def render(
@@ -162,6 +177,41 @@ class SceneRenderer:
         finally:
             self._renderer.disable_segmentation_rendering()
         return np.where(ids[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), ids[..., 0], -1)
+
+    def geom_mask(self, geom_id: int, camera: mujoco.MjvCamera | None = None) -> NDArray[np.bool_]:
+        """Returns where one geom of the model is the nearest surface, (H, W); sites and ghosts
+        are not drawn.
+
+        The same segmentation rendering as `segment`, compared with the geom's id colour
+        directly: decoding every pixel's id, as `segment` does, costs more than the rendering.
+
+        Args:
+            geom_id: The model's geom id.
+            camera: The view; the tracker camera when None.
+        """
+        view = self._scene.index.camera if camera is None else camera
+        self._renderer.update_scene(self._scene.data, camera=view, scene_option=self._no_sites)
+        mjv_scene = self._renderer.scene
+        segid = next(
+            (
+                g.segid
+                for g in mjv_scene.geoms[: mjv_scene.ngeom]
+                if g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid == geom_id
+            ),
+            None,
+        )
+        if segid is None or segid < 0:  # not in the scene: culled or invisible
+            return np.zeros((self._renderer.height, self._renderer.width), dtype=bool)
+        # `render` restores the scene flags afterwards.
+        mjv_scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        mjv_scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        rgb = self._renderer.render()
+        code = segid + 1  # the id colour: segid + 1 in 24 bits, 0 being the background
+        return (
+            (rgb[..., 0] == code & 0xFF)
+            & (rgb[..., 1] == (code >> 8) & 0xFF)
+            & (rgb[..., 2] == (code >> 16) & 0xFF)
+        )
 
     def close(self) -> None:
         """Releases the OpenGL context."""

@@ -1,12 +1,12 @@
-"""The scripted grasp behind `make demo`."""
+"""The scripted grasp that other tests use as a physically real motion."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
 
-from hoic.demo import scripted_grasp
 from hoic.scene import build_scene
+from scripted_grasp import scripted_grasp
 
 
 def test_scripted_grasp_lifts_the_banana_with_its_fingers():

@@ -1,0 +1,132 @@
+"""The acceptance targets of a refinement, checked against its kinematic input.
+
+A refinement should be physically real (the paper's Phys. ratio, little penetration, smoother
+than the input), no less accurate than its input against ground truth, and carried by its
+contacts rather than by the compensation wrench. `check_targets` reads the ``metrics`` mapping of
+`MetricTable.to_json` (``{metric: {column: value}}``), as ``metrics.json`` holds it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class TargetCheck:
+    """One target and whether the refinement meets it.
+
+    Attributes:
+        metric: The metric key (`hoic.evaluate.report.METRICS`).
+        rule: The target, readable (e.g. ``≤ 0.8 × input``).
+        value: The refinement's value (NaN when missing).
+        bound: The value it is compared with (NaN when missing).
+        met: Whether the target holds (False when a value is missing).
+    """
+
+    metric: str
+    rule: str
+    value: float
+    bound: float
+    met: bool
+
+
+@dataclass(frozen=True)
+class Target:
+    """A bound on one metric: ``value <op> max/min(absolute, relative × input)``.
+
+    Attributes:
+        metric: The metric key.
+        higher_is_better: True for a lower bound (``≥``), False for an upper bound (``≤``).
+        absolute: A fixed bound, or None.
+        relative: A multiple of the input's value, or None.
+        strict_relative: Whether the relative bound is strict (``<``/``>``).
+    """
+
+    metric: str
+    higher_is_better: bool
+    absolute: float | None = None
+    relative: float | None = None
+    strict_relative: bool = False
+
+    def rule(self) -> str:
+        """The target in words, e.g. ``≤ 1 and < input``."""
+        parts = []
+        if self.absolute is not None:
+            parts.append(f"{'≥' if self.higher_is_better else '≤'} {self.absolute:g}")
+        if self.relative is not None:
+            op = ">" if self.higher_is_better else "<"
+            op = op if self.strict_relative else op + "="
+            op = {"<=": "≤", ">=": "≥"}.get(op, op)
+            scale = "" if self.relative == 1.0 else f"{self.relative:g} × "
+            parts.append(f"{op} {scale}input")
+        return " and ".join(parts)
+
+    def check(self, value: float, reference: float) -> TargetCheck:
+        """Checks the refinement's `value` against the input's `reference`."""
+        bounds = []
+        met = math.isfinite(value)
+        if self.absolute is not None:
+            bounds.append(self.absolute)
+            met = met and (
+                value >= self.absolute if self.higher_is_better else value <= self.absolute
+            )
+        if self.relative is not None:
+            bound = self.relative * reference
+            bounds.append(bound)
+            if not math.isfinite(bound):
+                met = False
+            elif self.higher_is_better:
+                met = met and (value > bound if self.strict_relative else value >= bound)
+            else:
+                met = met and (value < bound if self.strict_relative else value <= bound)
+        tightest = (max if self.higher_is_better else min)(bounds) if bounds else math.nan
+        return TargetCheck(self.metric, self.rule(), value, tightest, met)
+
+
+TARGETS: tuple[Target, ...] = (
+    Target("phys_ratio", higher_is_better=True, absolute=90.0),
+    Target(
+        "penetration_mm", higher_is_better=False, absolute=1.0, relative=1.0, strict_relative=True
+    ),
+    Target("hand_accel", higher_is_better=False, relative=0.8),
+    Target("object_accel", higher_is_better=False, relative=0.8),
+    Target("tip_err_mm", higher_is_better=False, relative=1.0),
+    Target("obj_iou", higher_is_better=True, relative=1.0),
+    Target("contact_support", higher_is_better=True, absolute=0.8),
+    Target("comp_share", higher_is_better=False, absolute=0.2),
+)
+"""The targets of a refinement on a test sequence against its kinematic input."""
+
+
+def check_targets(
+    metrics: Mapping[str, Mapping[str, float | None]],
+    column: str = "hoic",
+    reference: str = "input",
+    targets: tuple[Target, ...] = TARGETS,
+) -> list[TargetCheck]:
+    """Checks one column of a metric table against the targets.
+
+    Args:
+        metrics: ``{metric: {column: value}}``, None or NaN where missing.
+        column: The refinement's column.
+        reference: The kinematic input's column.
+        targets: The targets.
+    """
+
+    def value(metric: str, name: str) -> float:
+        number = metrics.get(metric, {}).get(name)
+        return math.nan if number is None else float(number)
+
+    return [t.check(value(t.metric, column), value(t.metric, reference)) for t in targets]
+
+
+def format_checks(checks: list[TargetCheck]) -> str:
+    """The checks as a Markdown table."""
+    lines = ["| target | refined | bound | met |", "|:---|---:|---:|:---:|"]
+    for c in checks:
+        lines.append(
+            f"| {c.metric} {c.rule} | {c.value:.3g} | {c.bound:.3g} | {'yes' if c.met else 'no'} |"
+        )
+    return "\n".join(lines)
