@@ -7,8 +7,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from hoic.render.offscreen import render_png
+from hoic.data import load_sequence
+from hoic.data.bundled import bundled_sequences
+from hoic.render.offscreen import SceneRenderer, render_png
+from hoic.render.video import sequence_scene
 from hoic.scene import build_scene
+from hoic.scene.state import frame_state, set_state
 
 pytestmark = pytest.mark.render
 
@@ -52,3 +56,44 @@ def test_rendered_silhouette_matches_the_pinhole_projection(banana):
     # Pixel centres sit at integer + 0.5 in OpenCV's continuous image coordinates.
     assert abs(cols.min() + 0.5 - u.min()) < 1.5 and abs(cols.max() + 0.5 - u.max()) < 1.5
     assert abs(rows.min() + 0.5 - v.min()) < 1.5 and abs(rows.max() + 0.5 - v.max()) < 1.5
+
+
+@pytest.fixture(scope="module")
+def box_clip():
+    """A bundled box sequence and its scene (the sequence's camera and hand size)."""
+    sequence = load_sequence(bundled_sequences("box")[0])
+    return sequence, sequence_scene(sequence)
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.5])
+def test_geom_masks_are_the_segmentation_pixel_for_pixel(box_clip, scale):
+    sequence, scene = box_clip
+    with SceneRenderer(scene, scale=scale) as renderer:
+        for t in (0, 150, 300):
+            set_state(scene, frame_state(sequence, t))
+            segmentation = renderer.segment()
+            assert segmentation.shape == (round(480 * scale), round(640 * scale))
+            drawn = np.unique(segmentation[segmentation >= 0])
+            assert scene.index.object_visual_geom in drawn and len(drawn) > 10
+            for geom in drawn:
+                mask = renderer.geom_mask(int(geom))
+                assert mask.dtype == bool
+                np.testing.assert_array_equal(mask, segmentation == geom, err_msg=f"geom {geom}")
+
+
+def test_a_geom_out_of_view_or_not_drawn_has_an_empty_mask(box_clip):
+    sequence, scene = box_clip
+    index = scene.index
+    set_state(scene, frame_state(sequence, 0))
+    with SceneRenderer(scene) as renderer:
+        empty = np.zeros((480, 640), dtype=bool)
+        # the collision parts (group 3) are not drawn, even where the visual mesh is seen
+        assert renderer.geom_mask(index.object_visual_geom).sum() > 1000
+        for geom in index.object_geoms:
+            np.testing.assert_array_equal(renderer.geom_mask(int(geom)), empty)
+        np.testing.assert_array_equal(renderer.geom_mask(scene.model.ngeom), empty)
+        # behind the camera, which sits at y = -0.55 m looking along +y
+        scene.data.qpos[index.object_qpos[:3]] = [0.0, -1.5, 0.72]
+        mujoco.mj_forward(scene.model, scene.data)
+        assert index.object_visual_geom not in renderer.segment()
+        np.testing.assert_array_equal(renderer.geom_mask(index.object_visual_geom), empty)

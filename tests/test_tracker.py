@@ -25,7 +25,6 @@ from hoic.data.tracker import (
     move_contact_points,
     strip_ground_truth,
 )
-from hoic.demo import scripted_grasp
 from hoic.errors import ConfigError, SequenceError, SequenceWarning
 from hoic.physics.contacts import geom_roles, hand_object_contacts
 from hoic.rotations import (
@@ -36,6 +35,7 @@ from hoic.rotations import (
     quat_to_rotvec,
 )
 from hoic.scene import Scene, build_scene, read_state
+from scripted_grasp import scripted_grasp
 
 FPS = 30.0
 MOVING_SECONDS = 5.0

@@ -506,7 +506,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", type=Path, default=Path("demo-output"), help="output folder")
     demo.add_argument("--objects", default="box,bottle,banana", help="comma-separated objects")
-    demo.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    demo.add_argument("--workers", type=int, default=3, help="worker processes (default 3)")
     demo.add_argument("--frames", type=int, help="only the first FRAMES frames of each sequence")
     demo.add_argument("--no-video", action="store_true", help="skip compare.mp4")
     demo.add_argument("--policies", type=Path, help="folder of OBJECT policies (default: bundled)")

@@ -35,7 +35,9 @@ class DemoConfig:
 
     Attributes:
         objects: The objects to refine (each needs a bundled policy and test sequence).
-        workers: Worker processes (one object each at a time); at most the number of objects.
+        workers: Worker processes, each refining one object at a time (at most the number of
+            objects). The rendering leaves a core partly idle, so one per object is fastest on
+            2 cores.
         frames: Refine only the first `frames` frames of each sequence; all when None.
         video: Write ``compare.mp4``.
         iou_scale: Resolution of the IoU masks relative to the camera (as `hoic evaluate`).
@@ -44,7 +46,7 @@ class DemoConfig:
     """
 
     objects: tuple[str, ...] = DEMO_OBJECTS
-    workers: int = 2
+    workers: int = 3
     frames: int | None = None
     video: bool = True
     iou_scale: float = 0.5
@@ -86,6 +88,7 @@ def demo_object(object_name: str, out_dir: Path, config: DemoConfig) -> ObjectDe
     """
     from hoic.data import load_sequence, save_sequence
     from hoic.data.bundled import bundled_sequences
+    from hoic.errors import AssetError
     from hoic.evaluate.metrics import MetricsConfig
     from hoic.evaluate.runner import EvaluationConfig, evaluate_refinement
     from hoic.evaluate.targets import check_targets, format_checks
@@ -94,11 +97,16 @@ def demo_object(object_name: str, out_dir: Path, config: DemoConfig) -> ObjectDe
     from hoic.refine import refine_sequence
 
     start = time.perf_counter()
-    policy_path = (
-        bundled_policy_path(object_name)
-        if config.policies is None
-        else config.policies / object_name
-    )
+    if config.policies is None:
+        policy_path = bundled_policy_path(object_name)
+    else:
+        policy_path = config.policies / object_name
+        if not policy_path.with_suffix(".json").is_file():
+            raise AssetError(
+                f"no policy for object {object_name!r} in {config.policies} (expected "
+                f"{object_name}.json and {object_name}.safetensors); fix: export one there with "
+                f"`hoic policy export RUN --out {policy_path}`"
+            )
     policy = Policy.load(policy_path)
     path = bundled_sequences(object_name)[0]
     source = load_sequence(path)

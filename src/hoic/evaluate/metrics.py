@@ -419,7 +419,7 @@ def _object_ious(
     ious = [np.empty(truth.num_frames) for _ in motions]
     with contextlib.ExitStack() as stack:
         renderers = {
-            key: stack.enter_context(SceneRenderer(scene, scale=scale, antialias=False))
+            key: stack.enter_context(SceneRenderer(scene, scale=scale))
             for key, scene in scenes.items()
         }
 

@@ -39,15 +39,12 @@ class EvaluationConfig:
         metrics: The metric settings (IoU rendering and its resolution, the audit).
         smoothing: The smoothing baseline's settings.
         video: Write ``compare.mp4``: the input and the refinement side by side.
-        video_antialias: Multisample the video's panels (about 3 × the render time with
-            software OpenGL).
     """
 
     baselines: bool = False
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     video: bool = True
-    video_antialias: bool = True
 
 
 @dataclass(frozen=True)
@@ -168,12 +165,9 @@ def evaluate_refinement(
         ),
     ]
     if config.video:
-        from hoic.render.video import RenderConfig, render_comparison
+        from hoic.render.video import render_comparison
 
-        render = RenderConfig(antialias=config.video_antialias)
         files.append(
-            render_comparison(
-                [kinematic, refined], out / "compare.mp4", ["input", "hoic"], config=render
-            )
+            render_comparison([kinematic, refined], out / "compare.mp4", ["input", "hoic"])
         )
     return EvaluationResult(table, evaluations, sequences, files)

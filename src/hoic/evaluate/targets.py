@@ -126,7 +126,6 @@ def format_checks(checks: list[TargetCheck]) -> str:
     """The checks as a Markdown table."""
     lines = ["| target | refined | bound | met |", "|:---|---:|---:|:---:|"]
     for c in checks:
-        lines.append(
-            f"| {c.metric} {c.rule} | {c.value:.3g} | {c.bound:.3g} | {'yes' if c.met else 'no'} |"
-        )
+        value, bound = (f"{x:.3g}" if math.isfinite(x) else "—" for x in (c.value, c.bound))
+        lines.append(f"| {c.metric} {c.rule} | {value} | {bound} | {'yes' if c.met else 'no'} |")
     return "\n".join(lines)

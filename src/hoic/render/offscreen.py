@@ -84,22 +84,13 @@ class SceneRenderer:
             front of them).
         scale: Image size relative to the tracker camera's (0 < scale ≤ 1): the same view at a
             lower resolution.
-        antialias: Multisample the image (the model's ``vis.quality.offsamples``). Off, a
-            software (llvmpipe) render of the tracker camera's image takes about a third of the
-            time, and segmentation masks have no blended edge pixels.
 
     Raises:
         ConfigError: If `scale` is outside (0, 1].
         RenderError: If no OpenGL context can be made, or a ghost is of another object.
     """
 
-    def __init__(
-        self,
-        scene: Scene,
-        ghosts: Sequence[Ghost] = (),
-        scale: float = 1.0,
-        antialias: bool = True,
-    ) -> None:
+    def __init__(self, scene: Scene, ghosts: Sequence[Ghost] = (), scale: float = 1.0) -> None:
         if not 0.0 < scale <= 1.0:
             raise ConfigError(
                 f"scale={scale!r}: the offscreen buffer holds at most the camera's image; "
@@ -116,10 +107,6 @@ class SceneRenderer:
         self._no_sites.sitegroup[:] = 0
         camera = scene.config.camera
         width, height = max(1, round(camera.width * scale)), max(1, round(camera.height * scale))
-        quality = scene.model.vis.quality
-        samples = quality.offsamples  # read when the context is made; restored after
-        if not antialias:
-            quality.offsamples = 0
         try:
             self._renderer = mujoco.Renderer(scene.model, height=height, width=width)
         except Exception as err:  # MuJoCo raises several types when no GL context can be made
@@ -127,8 +114,6 @@ class SceneRenderer:
                 f"could not create an offscreen OpenGL context ({err}); install libegl1 "
                 "libegl-mesa0 libgl1-mesa-dri and set MUJOCO_GL=egl"
             ) from err
-        finally:
-            quality.offsamples = samples
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
 
     def render(

@@ -102,7 +102,6 @@ class RenderConfig:
         layout: How several sequences share a frame.
         fps: Frame rate of the video (Hz); one video frame per sequence frame.
         annotate: Whether panels carry their labels, frame number and time.
-        antialias: Multisample the panels (about 3 × the render time with software OpenGL).
         ghost_alpha: Opacity of the ghosts (0–1].
         side_distance: Distance of the side camera from the object (m).
         side_azimuth: Azimuth of the side camera (degrees, MuJoCo's convention: 90 looks along
@@ -116,7 +115,6 @@ class RenderConfig:
     layout: Layout = Layout.SIDE_BY_SIDE
     fps: float = 30.0
     annotate: bool = True
-    antialias: bool = True
     ghost_alpha: float = 0.45
     side_distance: float = 0.6
     side_azimuth: float = 145.0
@@ -319,18 +317,13 @@ class _Compositor:
                     Ghost(scene, (*colour, config.ghost_alpha))
                     for scene, colour in zip(self._scenes[1:], colours, strict=True)
                 ]
-                renderer = self._stack.enter_context(
-                    SceneRenderer(self._scenes[0], ghosts, antialias=config.antialias)
-                )
+                renderer = self._stack.enter_context(SceneRenderer(self._scenes[0], ghosts))
                 legend = [(i.label, _rgb255(c)) for i, c in zip(inputs[1:], colours, strict=True)]
                 for view in views:
                     lines = ((titled(inputs[0].label, view), _TEXT_RGB), *legend)
                     self.panels.append(_Panel(renderer, cameras[view], lines))
             else:
-                renderers = [
-                    self._stack.enter_context(SceneRenderer(s, antialias=config.antialias))
-                    for s in self._scenes
-                ]
+                renderers = [self._stack.enter_context(SceneRenderer(s)) for s in self._scenes]
                 for view in views:
                     for item, renderer in zip(inputs, renderers, strict=True):
                         lines = ((titled(item.label, view), _TEXT_RGB),)
