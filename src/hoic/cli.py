@@ -161,13 +161,14 @@ def _audit(args: argparse.Namespace) -> None:
 def _refine(args: argparse.Namespace) -> None:
     from hoic.data import load_sequence, save_sequence
     from hoic.policy import Policy
+    from hoic.policy.bundled_policies import resolve_policy
     from hoic.refine import pd_tracking, refine_sequence
 
     sequence = load_sequence(args.input)
     if args.pd_only:
         refined = pd_tracking(sequence, progress=True)
     else:
-        refined = refine_sequence(Policy.load(args.policy), sequence, progress=True)
+        refined = refine_sequence(Policy.load(resolve_policy(args.policy)), sequence, progress=True)
     path = save_sequence(refined.sequence, args.out)
     print(f"wrote {path} ({sequence.num_frames} frames, {refined.num_resets} resets to the input)")
 
@@ -266,7 +267,9 @@ def _experiment_ablation(args: argparse.Namespace) -> None:
 def _experiment_table2(args: argparse.Namespace) -> None:
     from hoic.experiments.table2 import Table2Config, run_table2, table2_markdown
 
-    config = Table2Config(objects=tuple(args.objects.split(",")), iou_scale=args.iou_scale)
+    config = Table2Config(
+        objects=tuple(args.objects.split(",")), iou_scale=args.iou_scale, workers=args.workers
+    )
     results = run_table2(config, args.out, policies=args.policies, sequences=args.sequences)
     print(table2_markdown(results["objects"]))
     print(f"wrote {args.out / 'table2.md'}, {args.out / 'results.json'}")
@@ -376,7 +379,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "refine a kinematic sequence with a trained policy (physically plausible motion)",
     )
     method = refine.add_mutually_exclusive_group(required=True)
-    method.add_argument("--policy", type=Path, help="exported policy (hoic policy export)")
+    method.add_argument(
+        "--policy", help="exported policy (hoic policy export), or a bundled object's name: box"
+    )
     method.add_argument(
         "--pd-only", action="store_true", help="no policy: PD tracking of the input (a baseline)"
     )
@@ -496,6 +501,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     table2.add_argument(
         "--iou-scale", type=float, default=0.5, help="IoU mask resolution relative to the camera"
+    )
+    table2.add_argument(
+        "--workers", type=int, default=2, help="processes, one test sequence each (default 2)"
     )
     table2.add_argument(
         "--out", type=Path, default=Path("runs/table2"), help="output folder (runs/table2)"

@@ -23,8 +23,10 @@ import enum
 import json
 import logging
 import math
+import multiprocessing
 import os
 from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -249,7 +251,11 @@ def _train(
 
 
 def evaluate_policy(
-    policy_path: Path, sequences: list[Path], out: Path, evaluation: EvaluationConfig
+    policy_path: Path,
+    sequences: list[Path],
+    out: Path,
+    evaluation: EvaluationConfig,
+    workers: int = 1,
 ) -> dict[str, Columns]:
     """Refines each test sequence with a policy (its ground truth held back) and evaluates the
     refinement against it into ``out/SEQUENCE/``.
@@ -259,30 +265,41 @@ def evaluate_policy(
         sequences: Test sequence files (with ground truth).
         out: The evaluation folder.
         evaluation: The evaluation settings (baselines, IoU resolution).
+        workers: Worker processes, each evaluating one sequence at a time (1: in this process).
 
     Returns:
         Per sequence (file stem), the metrics of each evaluated column plus ``resets`` (how
         often the simulation was put back on the input; 0 for the kinematic columns).
     """
+    jobs = [(policy_path, path, out / path.stem, evaluation) for path in sequences]
+    workers = max(1, min(workers, len(jobs)))
+    if workers == 1:
+        results = [_evaluate_sequence(*job) for job in jobs]
+    else:  # fresh interpreters: each worker makes its own OpenGL context
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            results = list(pool.map(_evaluate_sequence, *zip(*jobs, strict=True)))
+    return {path.stem: columns for path, columns in zip(sequences, results, strict=True)}
+
+
+def _evaluate_sequence(
+    policy_path: Path, path: Path, out: Path, evaluation: EvaluationConfig
+) -> Columns:
     from hoic.data import load_sequence
     from hoic.evaluate.runner import evaluate_refinement
     from hoic.policy import Policy
     from hoic.refine import refine_sequence
 
-    policy = Policy.load(policy_path)
-    per_sequence: dict[str, Columns] = {}
-    for path in sequences:
-        source = load_sequence(path)
-        refined = refine_sequence(policy, replace(source, gt={})).sequence
-        result = evaluate_refinement(source, refined, out / path.stem, evaluation)
-        table = result.table.to_json()["metrics"]
-        columns: Columns = {}
-        for column, sequence in result.sequences.items():
-            values = {key: _nan(table[key][column]) for key in REPORTED if key in table}
-            resets = sequence.meta.get("refinement", {}).get("resets", 0)
-            columns[column] = {**values, "resets": float(resets)}
-        per_sequence[path.stem] = columns
-    return per_sequence
+    source = load_sequence(path)
+    refined = refine_sequence(Policy.load(policy_path), replace(source, gt={})).sequence
+    result = evaluate_refinement(source, refined, out, evaluation)
+    table = result.table.to_json()["metrics"]
+    columns: Columns = {}
+    for column, sequence in result.sequences.items():
+        values = {key: _nan(table[key][column]) for key in REPORTED if key in table}
+        resets = sequence.meta.get("refinement", {}).get("resets", 0)
+        columns[column] = {**values, "resets": float(resets)}
+    return columns
 
 
 def mean_columns(per_sequence: Mapping[str, Columns]) -> Columns:

@@ -91,10 +91,12 @@ class Table2Config:
     Attributes:
         objects: The objects, each with a policy and test sequences.
         iou_scale: Size of the IoU masks relative to the camera image (0–1).
+        workers: Worker processes, each evaluating one test sequence at a time.
     """
 
     objects: tuple[str, ...] = OBJECTS
     iou_scale: float = 0.5
+    workers: int = 2
 
     def __post_init__(self) -> None:
         if not self.objects or len(set(self.objects)) != len(self.objects):
@@ -252,7 +254,7 @@ def run_table2(
         summary_path = out / name / "summary.json"
         summary = read_cached(summary_path, key)
         if summary is None:
-            evaluated = evaluate_policy(policy, paths, out / name, evaluation)
+            evaluated = evaluate_policy(policy, paths, out / name, evaluation, config.workers)
             summary = write_cached(summary_path, key, evaluated)
         training = json.loads(files[0].read_text(encoding="utf-8")).get("training", {})
         objects[name] = {

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -27,3 +28,14 @@ def bundled_policy_path(object_name: str) -> Path:
             "exported with `hoic policy export`"
         )
     return base
+
+
+def resolve_policy(spec: str | os.PathLike[str]) -> Path:
+    """A policy given as a file (``NAME``, ``NAME.json`` or ``NAME.safetensors``) or as the name
+    of an object whose policy is bundled (e.g. ``box``); a file of that name comes first."""
+    path = Path(spec)
+    stem = path.with_suffix("") if path.suffix in (".json", ".safetensors") else path
+    if stem.with_suffix(".json").is_file() or len(path.parts) != 1:
+        return path
+    folder = Path(str(resources.files(BUNDLED_POLICY_PACKAGE)))
+    return bundled_policy_path(str(spec)) if (folder / f"{spec}.json").is_file() else path

@@ -1,0 +1,57 @@
+"""The policies shipped with hoic and how a policy argument resolves to a file."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from hoic.errors import AssetError
+from hoic.policy import Policy
+from hoic.policy.bundled_policies import (
+    BUNDLED_POLICY_PACKAGE,
+    bundled_policy_path,
+    resolve_policy,
+)
+
+SHIPPED = ("box", "bottle", "banana")
+MAX_BYTES = 10 * 1024 * 1024
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_bundled_object_has_a_loadable_policy_of_at_most_10_mb(name: str) -> None:
+    base = bundled_policy_path(name)
+    assert base.with_suffix(".safetensors").stat().st_size <= MAX_BYTES
+    policy = Policy.load(base)
+    assert policy.object_name == name
+    training = policy.meta["training"]
+    assert training["samples"] >= 1_000_000 and training["git_commit"]
+    # trained down to no compensation: refinement runs without the wrench
+    assert policy.env_config.curriculum.compensation_factor(policy.curriculum_iteration) == 0.0
+    assert resolve_policy(name) == base
+    card = (base.parent / "MODEL_CARD.md").read_text(encoding="utf-8")
+    assert f"| {name} |" in card and f"{training['samples']:,}" in card
+
+
+def test_a_file_comes_before_a_bundled_name(
+    untrained_box_policy: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert resolve_policy(untrained_box_policy) == untrained_box_policy
+    json_file = untrained_box_policy.with_suffix(".json")
+    assert resolve_policy(json_file) == json_file
+    # a file called `box` in the working folder wins over the shipped box policy
+    meta = json.loads(json_file.read_text(encoding="utf-8"))
+    (tmp_path / "box.json").write_text(json.dumps(meta), encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    assert resolve_policy("box") == Path("box")
+    # neither a file nor a bundled object: the path comes back for Policy.load to report
+    assert resolve_policy("no_such_policy") == Path("no_such_policy")
+    assert resolve_policy(os.path.join("folder", "box")) == Path("folder", "box")
+
+
+def test_an_unknown_object_names_the_shipped_ones() -> None:
+    with pytest.raises(AssetError, match=r"'mug'.*shipped: .*box") as error:
+        bundled_policy_path("mug")
+    assert BUNDLED_POLICY_PACKAGE.split(".")[-1] in str(error.value)
