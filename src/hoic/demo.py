@@ -16,6 +16,7 @@ import json
 import logging
 import multiprocessing
 import os
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -27,6 +28,9 @@ logger = logging.getLogger(__name__)
 
 DEMO_OBJECTS: tuple[str, ...] = ("box", "bottle", "banana")
 """The objects of the demo, each with a bundled policy and bundled test sequences."""
+
+WARM_UP_FRAMES = 30
+"""Frames of the short run that compiles the kernels before the worker processes start."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +159,11 @@ def run_demo(out_dir: str | os.PathLike[str], config: DemoConfig | None = None) 
     if workers == 1:
         results = [demo_object(name, out, config) for name in config.objects]
     else:  # fresh interpreters: each worker makes its own OpenGL context
+        # A short run first fills numba's on-disk cache, which the workers then load instead
+        # of each compiling the simulation and audit kernels (about 30 s each on a fresh clone).
+        with tempfile.TemporaryDirectory() as scratch:
+            warm_up = dataclasses.replace(config, frames=WARM_UP_FRAMES, video=False)
+            demo_object(config.objects[0], Path(scratch), warm_up)
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
             futures = [pool.submit(demo_object, name, out, config) for name in config.objects]
