@@ -157,6 +157,36 @@ def test_zero_residual_follows_the_ground_truth_hand(box_env: HOImitationEnv) ->
             break
 
 
+def test_lead_targets_put_the_servos_on_the_next_frame_with_the_damping_lead(
+    box_ref: Sequence,
+) -> None:
+    lead = EnvConfig(action=ActionConfig(lead_targets=True))
+    for config in (EnvConfig(), lead):
+        env = HOImitationEnv("box", [box_ref], config)
+        env.reset(options={"sequence": 0, "frame": 5})
+        ref = env.references[0]
+        env.step(np.zeros(32))
+        ctrl = env.scene.data.ctrl[:26]
+        if config.action.lead_targets:  # kd/kp = 0.1 s for every actuator group
+            np.testing.assert_allclose(ctrl, ref.hand_qpos[6] + 0.1 * ref.hand_qvel[6])
+        else:
+            np.testing.assert_array_equal(ctrl, ref.hand_qpos[5])
+
+
+def test_lead_targets_track_a_moving_palm_closer() -> None:
+    """PD tracking of 10 s of a bundled sequence: the lead removes most of the servos' lag."""
+    from hoic.refine import pd_tracking
+
+    source = load_sequence(bundled_sequences("box")[0]).slice_frames(0, 300)
+    errors = []
+    for lead in (False, True):
+        config = EnvConfig(action=ActionConfig(lead_targets=lead))
+        tracked = pd_tracking(source, config).sequence
+        gap = np.asarray(tracked.hand_root_pos) - np.asarray(source.hand_root_pos)
+        errors.append(np.linalg.norm(gap, axis=1).mean())
+    assert errors[1] < 0.5 * errors[0]  # measured: 6.5 mm without, 2.3 mm with
+
+
 def _free_object_sequence(frames: int = 31) -> Sequence:
     """The box on a parabola, turning about world z at 0.5 rad/s; the hand 25 cm above it."""
     t = np.arange(frames) / 30.0

@@ -1,4 +1,5 @@
-"""The action: 26 PD targets as residuals around the reference at the current frame, and (unless
+"""The action: 26 PD targets as residuals around the reference at the current frame (or, with
+`ActionConfig.lead_targets`, at the next frame plus the damping lead), and (unless
 switched off) a compensation force and torque in the world frame, applied at the object's centre
 of mass (MuJoCo's `xfrc_applied`) during every substep.
 
@@ -19,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoic import constants as C
+from hoic.config import HandConfig
 from hoic.envs.config import ActionConfig
 
 FloatArray = NDArray[np.float64]
@@ -42,6 +44,16 @@ def pd_scales(config: ActionConfig) -> FloatArray:
         [config.root_position_scale] * 3 + [config.root_rotation_scale] * 3 + fingers,
         dtype=np.float64,
     )
+
+
+def lead_gains(config: ActionConfig, hand: HandConfig) -> FloatArray:
+    """Returns the lead kd/kp (s) of each of the 26 PD targets, (26,); zeros without
+    `ActionConfig.lead_targets`. A target q̂ + (kd/kp)·q̇_ref turns the servo law
+    kp(q̂' − q) − kd·q̇ into kp(q̂ − q) + kd(q̇_ref − q̇)."""
+    if not config.lead_targets:
+        return np.zeros(NUM_PD)
+    groups = ((hand.slide_gains, 3), (hand.wrist_gains, 3), (hand.finger_gains, NUM_PD - 6))
+    return np.concatenate([np.full(n, g.kd / g.kp if g.kp > 0 else 0.0) for g, n in groups])
 
 
 def wrench_scales(config: ActionConfig, weight: float, length: float) -> FloatArray:

@@ -50,6 +50,13 @@ class ActionConfig:
             instead of N and N·m. The authors' 2.5 N is 12 × the box's weight, so the
             exploration noise alone (σ = 0.1 unit) pushes the box with 1.9 × its weight
             (docs/physics_experiment.md).
+        lead_targets: Put the PD targets around the next reference frame plus the damping lead
+            (kd/kp)·q̇_ref instead of around the current frame. The servos' law
+            kp(q̂ − q) − kd·q̇ trails a moving target by kd/kp · velocity (0.1 s with the
+            authors' gains) and the current frame adds one more frame; with the lead, a zero
+            residual tracks the reference. PD tracking of the first 10 s of the bundled box
+            sequence trails the input's palm by 6.5 mm (mean) without the lead and 2.3 mm
+            with it (docs/env.md). Off reproduces the authors' targets.
     """
 
     root_position_scale: float = 0.1
@@ -59,6 +66,7 @@ class ActionConfig:
     force_scale: float = 2.5
     torque_scale: float = 0.125
     weight_units: bool = False
+    lead_targets: bool = False
 
     def __post_init__(self) -> None:
         for name in (

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hoic.data.sequence import Sequence
 from hoic.envs import kernels
-from hoic.envs.action import action_size, pd_scales, wrench_scales
+from hoic.envs.action import action_size, lead_gains, pd_scales, wrench_scales
 from hoic.envs.config import EnvConfig, RewardConfig
 from hoic.envs.observation import observation_size
 from hoic.envs.reference import Reference, build_reference
@@ -187,6 +187,8 @@ class HOImitationEnv(gym.Env):
         )
         self._starts = np.cumsum([ref.num_frames - 1 for ref in self.references])
         self._pd_scale = pd_scales(config.action)
+        self._lead = lead_gains(config.action, config.scene.hand)
+        self._target_offset = 1 if config.action.lead_targets else 0
         model = self.scene.model
         weight = float(model.body_mass[index.object_body] * np.linalg.norm(model.opt.gravity))
         self._full_wrench_scale = wrench_scales(
@@ -553,7 +555,10 @@ class HOImitationEnv(gym.Env):
         kernels.apply_action(
             a,
             ref.hand_qpos,
+            ref.hand_qvel,
             self._t,
+            self._target_offset,
+            self._lead,
             self._pd_scale,
             self._wrench_scale,
             self._ctrl,
