@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 from pathlib import Path
@@ -92,12 +93,22 @@ def _figure_rows(table2: dict[str, Any]) -> list[str]:
                 f"| {_format(columns['hoic'].get(key), spec)} |"
             )
         rows.append("".join(cells))
+    cells = ["| resets to the input per sequence |"]
+    for result in objects.values():
+        cells.append(f" 0 | {result['columns']['hoic'].get('resets', math.nan):.1f} |")
+    rows.append("".join(cells))
     return rows
 
 
 def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, Any] | None) -> str:
     """The model card of the bundled policies (Markdown)."""
     env = next(iter(policies.values())).env_config
+
+    def schedule(name: str) -> str:  # one value per object
+        return ", ".join(
+            f"{getattr(p.env_config.curriculum, name)} ({o})" for o, p in policies.items()
+        )
+
     meta = next(iter(policies.values())).meta
     lines = [
         "# Bundled policies: model card",
@@ -126,9 +137,9 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         f"`{env.physics.bound.name.lower()}` bound, reward form `{env.reward.form.name.lower()}`;",
         f"- compensation: on, scale {env.action.force_scale} N and {env.action.torque_scale} N·m "
         f"per unit, decaying linearly to {env.curriculum.compensation_floor:g} between "
-        f"iterations {env.curriculum.compensation_start} and {env.curriculum.compensation_end};",
-        f"- reward curriculum: the authors' schedule compressed into the run "
-        f"(horizon {env.curriculum.horizon} iterations);",
+        f"iterations {schedule('compensation_start')} and {schedule('compensation_end')};",
+        "- reward curriculum: the authors' schedule compressed into each run (horizon "
+        f"{schedule('horizon')} iterations);",
         f"- policy: MLP {meta['hidden']}, log σ {meta['log_std']}, {env.future_frames} future "
         f"frames observed, {env.policy_frequency:g} Hz, {env.substeps} substeps.",
         "",
