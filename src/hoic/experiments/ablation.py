@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hoic.errors import ConfigError
+from hoic.evaluate.metrics import METRIC_KEYS
 from hoic.io_utils import write_text_atomic
 from hoic.train import TrainConfig
 
@@ -49,20 +50,7 @@ Progress = list[dict[str, float]]
 Columns = dict[str, dict[str, float]]
 """Evaluation results: method (``input``, ``hoic``, ...) → metric key → value (NaN: missing)."""
 
-REPORTED = (
-    "ape_px",
-    "obj_iou",
-    "phys_ratio",
-    "penetration_mm",
-    "hand_accel",
-    "object_accel",
-    "tip_err_mm",
-    "mpjpe_mm",
-    "obj_pos_err_mm",
-    "obj_rot_err_deg",
-    "comp_share",
-    "contact_support",
-)
+REPORTED = (*METRIC_KEYS, "comp_share", "contact_support")
 """Every metric of an evaluation (keys of `hoic.evaluate.report.METRICS`)."""
 
 PAPER_METRICS = (
