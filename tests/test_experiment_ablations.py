@@ -15,7 +15,7 @@ import pytest
 from hoic.cli import main
 from hoic.config_io import config_to_dict
 from hoic.errors import ConfigError
-from hoic.experiments import fig5, physics, table1, table3
+from hoic.experiments import fig5, physics, table1, table3, tracking
 from hoic.experiments.ablation import (
     AblationConfig,
     compressed_curriculum,
@@ -30,7 +30,7 @@ from hoic.physics.surface_contact import ContactModel
 from hoic.train import TrainConfig
 from hoic.train.trainer import PROGRESS_COLUMNS
 
-ABLATIONS = [physics.ABLATION, table1.ABLATION, table3.ABLATION, fig5.ABLATION]
+ABLATIONS = [physics.ABLATION, table1.ABLATION, table3.ABLATION, fig5.ABLATION, tracking.ABLATION]
 
 
 def _leaves(value: Any, prefix: str = "") -> dict[str, Any]:
@@ -83,6 +83,11 @@ def test_the_switches_of_the_paper_ablations() -> None:
     assert runs["decay"] == variant_config(table3.ABLATION, config, "surface")  # the default
     assert runs["decay"].compensation_decay == TrainConfig().compensation_decay
     assert runs["decay"].samples == 1_500_000  # the default budget
+    fixes = {v: variant_config(tracking.ABLATION, config, v) for v in tracking.ABLATION.variants}
+    assert fixes["default"] == runs["decay"]  # one run serves every experiment's default
+    assert fixes["lead"].env.action.lead_targets and not runs["decay"].env.action.lead_targets
+    reward = fixes["sharp_object"].env.reward
+    assert (reward.k_opos, reward.k_orot) == (3 * TrainConfig().env.reward.k_opos, 1.5)
 
 
 def test_unknown_variants_and_switches_are_named() -> None:
@@ -143,8 +148,13 @@ def test_fig5_normalises_the_total_reward_over_every_run() -> None:
     assert normalised["none"][0]["reward"] == 0.2  # the rows are kept
 
 
-def _write_progress(run: Path, samples: list[float], rewards: list[float]) -> None:
+def _write_progress(
+    run: Path, samples: list[float], rewards: list[float], config: TrainConfig | None = None
+) -> None:
     run.mkdir(parents=True)
+    if config is not None:
+        document = {"object": "box", "config": config_to_dict(config)}
+        (run / "config.json").write_text(json.dumps(document))
     with open(run / "progress.csv", "w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, fieldnames=PROGRESS_COLUMNS)
         writer.writeheader()
@@ -223,7 +233,9 @@ def test_runner_reuses_runs_and_evaluations(tmp_path: Path, monkeypatch) -> None
     monkeypatch.setattr("hoic.train.trainer.train", refuse)
     config = AblationConfig(budget=100_000)
     for i, variant in enumerate(fig5.ABLATION.variants):
-        _write_progress(tmp_path / "runs" / variant, [50_000, 100_000], [0.1 * i, 0.2 * i])
+        run = tmp_path / "runs" / variant
+        trained = variant_config(fig5.ABLATION, config, variant)
+        _write_progress(run, [50_000, 100_000], [0.1 * i, 0.2 * i], trained)
         summary = tmp_path / "evaluation" / variant / "summary.json"
         write_cached(summary, {"iteration": 2.0}, _sequences(10.0 + i))
     results = run_ablation(fig5.ABLATION, config, tmp_path, data=tmp_path / "clips", progress=False)
@@ -242,6 +254,14 @@ def test_runner_reuses_runs_and_evaluations(tmp_path: Path, monkeypatch) -> None
     assert "![Fig. 5 learning curves](fig5.png)" in text
     for figure in ("curves.png", "fig5.png"):
         assert (tmp_path / figure).stat().st_size > 10_000
+    # a run of another configuration (here: another variant's, copied in) is refused
+    none = tmp_path / "runs" / "none" / "config.json"
+    (tmp_path / "runs" / "always" / "config.json").write_bytes(none.read_bytes())
+    with pytest.raises(ConfigError, match="runs/always was trained with another configuration"):
+        run_ablation(fig5.ABLATION, config, tmp_path, data=tmp_path / "clips", progress=False)
+    (tmp_path / "runs" / "always" / "config.json").unlink()
+    with pytest.raises(ConfigError, match="no hoic run config"):
+        run_ablation(fig5.ABLATION, config, tmp_path, data=tmp_path / "clips", progress=False)
     # a run short of its budget trains on (here: refused)
     with pytest.raises(AssertionError, match="no training"):
         run_ablation(
@@ -265,7 +285,7 @@ def test_table_sections(tmp_path: Path) -> None:
     assert "| APE (px) ↓ | 13.57 | 13.38 | 13.09 |" in paper
 
 
-@pytest.mark.parametrize("name", ["physics", "table1", "table3", "fig5", "table2"])
+@pytest.mark.parametrize("name", ["physics", "table1", "table3", "fig5", "tracking", "table2"])
 def test_experiment_commands_have_help(name: str, capsys) -> None:
     with pytest.raises(SystemExit) as exit_info:
         main(["experiment", name, "--help"])

@@ -467,6 +467,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "table1": "look-ahead ablation (paper Table 1): N = 1, 5, 10 future frames",
         "table3": "contact-model ablation (paper Table 3): none, point, surface",
         "fig5": "compensation ablation (paper Fig. 5): none, always on, decaying",
+        "tracking": "tracking fixes: lead PD targets, sharper object kernels",
     }
     for name, help_text in ablations.items():
         ablation = add(experiment_commands, name, _experiment_ablation, help_text)

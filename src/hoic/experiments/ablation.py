@@ -223,6 +223,34 @@ def read_progress(run: Path) -> Progress:
         return [{k: float(v) if v else math.nan for k, v in r.items()} for r in csv.DictReader(f)]
 
 
+def check_run_config(run: Path, object_name: str, train_config: TrainConfig) -> None:
+    """Checks that a trained run is the variant's: the same object and the same `TrainConfig`
+    but for `samples`. A variant shared by two experiments (the default) can so be trained once
+    and its run folder copied into the other experiment.
+
+    Raises:
+        ConfigError: ``run/config.json`` is missing, unreadable, or another configuration's.
+    """
+    from hoic.config_io import config_from_dict
+
+    path = run / "config.json"
+    try:
+        stored = json.loads(path.read_text(encoding="utf-8"))
+        config = config_from_dict(TrainConfig, stored["config"])
+    except (OSError, ValueError, KeyError, TypeError, ConfigError) as error:
+        raise ConfigError(
+            f"{path}: no hoic run config ({error}); fix: delete {run} to train the variant anew"
+        ) from None
+    if (
+        stored.get("object") != object_name
+        or replace(config, samples=train_config.samples) != train_config
+    ):
+        raise ConfigError(
+            f"{run} was trained with another configuration than this variant's (see "
+            f"{path}); fix: delete {run} to train the variant anew"
+        )
+
+
 def _train(
     train_config: TrainConfig, object_name: str, data: Path, run: Path, progress: bool
 ) -> None:
@@ -232,6 +260,7 @@ def _train(
     rows = read_progress(run)
     done = rows[-1]["samples"] if rows else 0
     if done >= train_config.samples:
+        check_run_config(run, object_name, train_config)
         logger.info("%s: trained already (%d samples)", run.name, done)
         return
     resume = latest_checkpoint(run) is not None
