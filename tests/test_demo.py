@@ -12,7 +12,7 @@ import pytest
 from hoic.cli import main
 from hoic.data import load_sequence
 from hoic.demo import DemoConfig, ObjectDemo, format_summary, run_demo
-from hoic.errors import AssetError
+from hoic.errors import AssetError, ConfigError
 from hoic.evaluate.targets import TARGETS
 from hoic.policy.bundled_policies import bundled_policy_path
 
@@ -87,7 +87,7 @@ def test_a_missing_policy_names_the_object(policies: Path, tmp_path: Path) -> No
     with pytest.raises(AssetError, match="'no_such_object'"):
         run_demo(tmp_path / "a", DemoConfig(objects=("no_such_object",), workers=1))
     # a policies folder without the object's policy
-    with pytest.raises(AssetError, match=r"'bottle'.*bottle\.json"):
+    with pytest.raises(ConfigError, match=r"holds no bottle\.json; fix: export the bottle"):
         run_demo(tmp_path / "b", DemoConfig(objects=("bottle",), workers=1, policies=policies))
     assert not (tmp_path / "a" / "summary.json").exists()
 

@@ -89,29 +89,19 @@ def demo_object(object_name: str, out_dir: Path, config: DemoConfig) -> ObjectDe
 
     Raises:
         AssetError: No bundled policy or test sequence for the object.
+        ConfigError: `config.policies` holds no policy of the object.
     """
     from hoic.data import load_sequence, save_sequence
     from hoic.data.bundled import bundled_sequences
-    from hoic.errors import AssetError
     from hoic.evaluate.metrics import MetricsConfig
     from hoic.evaluate.runner import EvaluationConfig, evaluate_refinement
     from hoic.evaluate.targets import check_targets, format_checks
     from hoic.policy import Policy
-    from hoic.policy.bundled_policies import bundled_policy_path
+    from hoic.policy.bundled_policies import object_policy
     from hoic.refine import refine_sequence
 
     start = time.perf_counter()
-    if config.policies is None:
-        policy_path = bundled_policy_path(object_name)
-    else:
-        policy_path = config.policies / object_name
-        if not policy_path.with_suffix(".json").is_file():
-            raise AssetError(
-                f"no policy for object {object_name!r} in {config.policies} (expected "
-                f"{object_name}.json and {object_name}.safetensors); fix: export one there with "
-                f"`hoic policy export RUN --out {policy_path}`"
-            )
-    policy = Policy.load(policy_path)
+    policy = Policy.load(object_policy(object_name, config.policies))
     path = bundled_sequences(object_name)[0]
     source = load_sequence(path)
     if config.frames is not None:

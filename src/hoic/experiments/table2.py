@@ -34,6 +34,7 @@ from hoic.experiments.ablation import (
     write_cached,
 )
 from hoic.io_utils import write_text_atomic
+from hoic.policy.bundled_policies import object_policy
 
 OBJECTS = ("box", "bottle", "banana")
 """The objects of the paper's Table 2 (and of the bundled test set)."""
@@ -106,27 +107,6 @@ class Table2Config:
             )
         if not 0.0 < self.iou_scale <= 1.0:
             raise ConfigError(f"iou_scale = {self.iou_scale}; fix: use a scale in (0, 1]")
-
-
-def policy_file(object_name: str, policies: Path | None) -> Path:
-    """The policy of an object (without suffix): ``policies/OBJECT``, or the bundled one.
-
-    Raises:
-        ConfigError: ``policies/OBJECT.json`` or ``.safetensors`` is missing.
-        AssetError: No policy of the object is shipped (without `policies`).
-    """
-    if policies is None:
-        from hoic.policy.bundled_policies import bundled_policy_path
-
-        return bundled_policy_path(object_name)
-    base = policies / object_name
-    for path in (base.with_suffix(".json"), base.with_suffix(".safetensors")):
-        if not path.is_file():
-            raise ConfigError(
-                f"policies = {str(policies)!r} holds no {path.name}; fix: export the "
-                f"{object_name} policy there (hoic policy export RUN --out {base})"
-            )
-    return base
 
 
 def sequences_of(object_name: str, folder: Path | None) -> list[Path]:
@@ -236,7 +216,7 @@ def run_table2(
     policy_folder = None if policies is None else Path(policies)
     sequence_folder = None if sequences is None else Path(sequences)
     inputs = {
-        name: (policy_file(name, policy_folder), sequences_of(name, sequence_folder))
+        name: (object_policy(name, policy_folder), sequences_of(name, sequence_folder))
         for name in config.objects
     }
     out = Path(out)

@@ -6,7 +6,7 @@ import os
 from importlib import resources
 from pathlib import Path
 
-from hoic.errors import AssetError
+from hoic.errors import AssetError, ConfigError
 
 BUNDLED_POLICY_PACKAGE = "hoic.policy.bundled"
 """The package folder that holds the bundled policies."""
@@ -27,6 +27,26 @@ def bundled_policy_path(object_name: str) -> Path:
             f"{', '.join(shipped) or 'none'}); fix: pass a policy trained with `hoic train` and "
             "exported with `hoic policy export`"
         )
+    return base
+
+
+def object_policy(object_name: str, folder: Path | None) -> Path:
+    """An object's policy (without suffix): ``folder/OBJECT``, or the bundled one without
+    `folder`.
+
+    Raises:
+        ConfigError: ``folder/OBJECT.json`` or ``.safetensors`` is missing.
+        AssetError: No policy of the object is shipped (without `folder`).
+    """
+    if folder is None:
+        return bundled_policy_path(object_name)
+    base = folder / object_name
+    for path in (base.with_suffix(".json"), base.with_suffix(".safetensors")):
+        if not path.is_file():
+            raise ConfigError(
+                f"policies = {str(folder)!r} holds no {path.name}; fix: export the "
+                f"{object_name} policy there (hoic policy export RUN --out {base})"
+            )
     return base
 
 
