@@ -63,14 +63,19 @@ def test_variants_differ_exactly_in_their_switches(ablation) -> None:
 
 def test_the_switches_of_the_paper_ablations() -> None:
     config = AblationConfig()
-    models = {
-        v: variant_config(table3.ABLATION, config, v).env.physics.model
-        for v in ("none", "point", "surface")
-    }
-    assert models == {
+    contact = {v: variant_config(table3.ABLATION, config, v) for v in table3.ABLATION.variants}
+    assert {v: c.env.physics.model for v, c in contact.items()} == {
         "none": ContactModel.NONE,
         "point": ContactModel.POINT,
         "surface": ContactModel.SURFACE,
+        "none_always": ContactModel.NONE,
+        "point_always": ContactModel.POINT,
+        "surface_always": ContactModel.SURFACE,
+    }
+    assert {v for v, c in contact.items() if c.compensation_decay is None} == {
+        "none_always",
+        "point_always",
+        "surface_always",
     }
     frames = {
         v: variant_config(table1.ABLATION, config, v).env.future_frames
@@ -83,6 +88,7 @@ def test_the_switches_of_the_paper_ablations() -> None:
     assert runs["decay"] == variant_config(table3.ABLATION, config, "surface")  # the default
     assert runs["decay"].compensation_decay == TrainConfig().compensation_decay
     assert runs["decay"].samples == 1_500_000  # the default budget
+    assert runs["always"] == contact["surface_always"]
     fixes = {v: variant_config(tracking.ABLATION, config, v) for v in tracking.ABLATION.variants}
     assert fixes["default"] == runs["decay"]  # one run serves every experiment's default
     assert fixes["lead"].env.action.lead_targets and not runs["decay"].env.action.lead_targets
@@ -92,7 +98,8 @@ def test_the_switches_of_the_paper_ablations() -> None:
 
 def test_unknown_variants_and_switches_are_named() -> None:
     with pytest.raises(
-        ConfigError, match=r"variants = 'none,mystery'.*mystery.*some of none, point, surface"
+        ConfigError,
+        match=r"variants = 'none,mystery'.*mystery.*some of none, point, surface, none_always",
     ):
         table3.ABLATION.check_variants(("none", "mystery"))
     with pytest.raises(ConfigError, match="variant"):

@@ -1,12 +1,18 @@
 """`hoic experiment table3`: the contact-model ablation of the paper's Table 3.
 
-Three variants of the default training configuration differ only in the contact model that
+The variants of the default training configuration differ only in the contact model that
 explains the compensation wrench in the physics reward (`SurfaceContactConfig.model`):
 
 - ``none``: no contact model; the residual is the compensation wrench itself (the paper's
   "w/o CM");
 - ``point``: one point per contact (PCM);
 - ``surface``: each contact extended to 5 points (SCM, the paper's and hoic's default).
+
+Each is run twice: with hoic's default compensation, which decays to nothing over the run
+(``none``, ``point``, ``surface``), and with the paper's, on throughout (``none_always``,
+``point_always``, ``surface_always``; `TrainConfig.compensation_decay` None). Only in the
+second does the contact model still decide, at the end of training, how much of the wrench the
+reward lets the policy use.
 
 The report shows the paper's Table 3 metrics (APE, object IoU, Phys. ratio) on the object's test
 sequences, with the contact support and the compensation share, and the paper's own figures.
@@ -43,10 +49,12 @@ ABLATION = Ablation(
     description=(
         "Which contact model should explain the compensation wrench in the physics reward: "
         "none (the residual is the compensation itself), one point per contact, or the "
-        "surface-contact model (5 points per contact)."
+        "surface-contact model (5 points per contact); each with hoic's decaying compensation "
+        "and with the paper's always-on compensation (`_always`)."
     ),
     variants={
-        model.value: {"env.physics.model": model}
+        f"{model.value}{suffix}": {"env.physics.model": model, **switches}
+        for suffix, switches in (("", {}), ("_always", {"compensation_decay": None}))
         for model in (ContactModel.NONE, ContactModel.POINT, ContactModel.SURFACE)
     },
     metrics=("ape_px", "obj_iou", "phys_ratio", "comp_share", "contact_support"),
