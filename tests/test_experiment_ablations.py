@@ -155,13 +155,11 @@ def test_fig5_normalises_the_total_reward_over_every_run() -> None:
     assert normalised["none"][0]["reward"] == 0.2  # the rows are kept
 
 
-def _write_progress(
-    run: Path, samples: list[float], rewards: list[float], config: TrainConfig | None = None
-) -> None:
+def _write_run(run: Path, config: TrainConfig, samples: list[float], rewards: list[float]) -> None:
+    """A trained run as the runner reads it: ``config.json`` and ``progress.csv``."""
     run.mkdir(parents=True)
-    if config is not None:
-        document = {"object": "box", "config": config_to_dict(config)}
-        (run / "config.json").write_text(json.dumps(document))
+    document = {"object": "box", "config": config_to_dict(config)}
+    (run / "config.json").write_text(json.dumps(document))
     with open(run / "progress.csv", "w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, fieldnames=PROGRESS_COLUMNS)
         writer.writeheader()
@@ -242,7 +240,7 @@ def test_runner_reuses_runs_and_evaluations(tmp_path: Path, monkeypatch) -> None
     for i, variant in enumerate(fig5.ABLATION.variants):
         run = tmp_path / "runs" / variant
         trained = variant_config(fig5.ABLATION, config, variant)
-        _write_progress(run, [50_000, 100_000], [0.1 * i, 0.2 * i], trained)
+        _write_run(run, trained, [50_000, 100_000], [0.1 * i, 0.2 * i])
         summary = tmp_path / "evaluation" / variant / "summary.json"
         write_cached(summary, {"iteration": 2.0}, _sequences(10.0 + i))
     results = run_ablation(fig5.ABLATION, config, tmp_path, data=tmp_path / "clips", progress=False)
