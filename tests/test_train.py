@@ -110,11 +110,13 @@ def test_resume_continues_bit_for_bit(
     data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.chdir(tmp_path)
-    straight = train("box", data_dir, tmp_path / "a", TINY, progress=False)
+    half = dataclasses.replace(TINY, samples=120)
+    # Extending a run keeps its compensation decay's iterations: the straight run plans them so.
+    planned = half.extended(240)
+    assert planned.run_env != TINY.run_env
+    straight = train("box", data_dir, tmp_path / "a", planned, progress=False)
     assert (straight.iterations, straight.samples) == (2, 240)
-    first = train(
-        "box", data_dir, tmp_path / "b", dataclasses.replace(TINY, samples=120), progress=False
-    )
+    first = train("box", data_dir, tmp_path / "b", half, progress=False)
     assert first.iterations == 1
     resumed = train(
         "box",
@@ -125,6 +127,8 @@ def test_resume_continues_bit_for_bit(
         progress=False,
     )
     assert resumed.iterations == 2
+    stored = json.loads((tmp_path / "b" / "config.json").read_text())["config"]
+    assert config_from_dict(TrainConfig, stored) == planned
     a, b = _final_policy(tmp_path / "a"), _final_policy(tmp_path / "b")
     assert a.keys() == b.keys()
     for key in a:
@@ -143,6 +147,24 @@ def test_resume_continues_bit_for_bit(
             resume=True,
             progress=False,
         )
+
+
+def test_cli_trains_a_finished_run_further(data_dir: Path, tmp_path: Path) -> None:
+    """`hoic train --resume --samples N` keeps the run's own config (not the defaults) and
+    raises only its budget."""
+    from hoic.cli import main
+
+    config_file = tmp_path / "tiny.json"
+    config_file.write_text(json.dumps(config_to_dict(dataclasses.replace(TINY, samples=120))))
+    run = tmp_path / "run"
+    common = ["train", "--object", "box", "--data", str(data_dir), "--out", str(run)]
+    assert main([*common, "--config", str(config_file)]) == 0
+    assert main([*common, "--resume", "--samples", "240"]) == 0
+    stored = json.loads((run / "config.json").read_text())["config"]
+    assert config_from_dict(TrainConfig, stored) == dataclasses.replace(TINY, samples=120).extended(
+        240
+    )
+    assert len((run / "progress.csv").read_text().splitlines()) == 3
 
 
 def test_ctrl_c_writes_a_checkpoint_at_exit(
@@ -218,6 +240,27 @@ def test_compensation_decay_is_resolved_over_the_run() -> None:
     assert plain.run_env is plain.env  # no decay: the env's own values
     with pytest.raises(ConfigError, match="CompensationDecay"):
         CompensationDecay(start=0.9, end=0.1)
+
+
+def test_a_longer_budget_keeps_the_compensation_decay_iterations() -> None:
+    """A finished run continued to twice its samples keeps the compensation off: re-planning
+    the fractions would bring it back at half strength."""
+    run = TrainConfig(samples=1_000_000)
+    assert run.iterations == 20
+    planned = run.run_env.curriculum
+    longer = run.extended(2_000_000)
+    kept = longer.run_env.curriculum
+    assert longer.iterations == 40
+    assert (kept.compensation_start, kept.compensation_end) == (
+        planned.compensation_start,
+        planned.compensation_end,
+    )
+    assert [kept.compensation_factor(i) for i in range(20, 41)] == [0.0] * 21
+    replanned = dataclasses.replace(run, samples=2_000_000).run_env.curriculum
+    assert replanned.compensation_factor(20) == 0.5  # what extending must not do
+    assert longer.extended(3_000_000).run_env.curriculum.compensation_end == 15
+    with pytest.raises(ConfigError, match="before its compensation decay ends at iteration 15"):
+        run.extended(500_000)
 
 
 def test_each_hand_size_gets_its_own_envs(tmp_path: Path) -> None:

@@ -216,11 +216,12 @@ def _train(args: argparse.Namespace) -> None:
     from dataclasses import replace
 
     from hoic.train import Backend, TrainConfig
-    from hoic.train.trainer import read_config_file, train
+    from hoic.train.trainer import read_config_file, stored_run_config, train
 
     config = read_config_file(args.config) if args.config else None
     if not args.resume or args.samples or args.workers or args.backend:
-        config = config or TrainConfig()
+        if config is None:  # a resumed run changes its own config, a new one the defaults
+            config = stored_run_config(args.out)[1] if args.resume else TrainConfig()
         if args.samples:
             config = replace(config, samples=args.samples)
         if args.workers:

@@ -182,6 +182,33 @@ class TrainConfig:
         """Iterations of the run (the last one reaches `samples`)."""
         return -(-self.samples // self.batch_size)
 
+    def extended(self, samples: int) -> TrainConfig:
+        """This run with a new budget of `samples`, its compensation decay kept at the same
+        iterations.
+
+        `compensation_decay` is planned as fractions of the run, so a run continued to a larger
+        budget would otherwise re-plan it, and a finished run's compensation would come back
+        (at twice the samples, a decay planned over 25–75 % of the run would be back at half
+        strength).
+
+        Raises:
+            ConfigError: The new budget ends the run before its decay does.
+        """
+        decay = self.compensation_decay
+        longer = replace(self, samples=samples)
+        if decay is None:
+            return longer
+        start = round(decay.start * self.iterations)
+        end = round(decay.end * self.iterations)
+        if end > longer.iterations:
+            raise ConfigError(
+                f"samples = {samples:,} ends the run at iteration {longer.iterations}, before its "
+                f"compensation decay ends at iteration {end}; give more samples or start a new run"
+            )
+        # Whole iterations over the new count, so that `run_env` rounds back to them exactly.
+        kept = replace(decay, start=start / longer.iterations, end=end / longer.iterations)
+        return replace(longer, compensation_decay=kept)
+
     @property
     def run_env(self) -> EnvConfig:
         """`env` with `compensation_decay` turned into curriculum iterations of this run: what

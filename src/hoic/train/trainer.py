@@ -140,36 +140,62 @@ def _start_run(run_dir: Path, config: TrainConfig, object_name: str) -> None:
             f"--out {run_dir} already holds a run; continue it with --resume or choose a new folder"
         )
     run_dir.mkdir(parents=True, exist_ok=True)
+    _write_config(run_dir, config, object_name)
+
+
+def _decay_floor(config: TrainConfig) -> float | None:
+    """The compensation decay's floor (None: no decay); on resume its iterations are the run's
+    own, whatever fractions a given config names."""
+    return None if config.compensation_decay is None else config.compensation_decay.floor
+
+
+def _write_config(run_dir: Path, config: TrainConfig, object_name: str) -> None:
     document = {"object": object_name, "config": config_to_dict(config)}
     write_text_atomic(run_dir / "config.json", json.dumps(document, indent=1))
 
 
-def _resumed_config(run_dir: Path, object_name: str, given: TrainConfig | None) -> TrainConfig:
-    """The config of the run to resume; a given config may change `samples` only."""
-    config_file = run_dir / "config.json"
-    if latest_checkpoint(run_dir) is None or not config_file.is_file():
+def stored_run_config(run_dir: str | os.PathLike[str]) -> tuple[str, TrainConfig]:
+    """The object and the config of the run in `run_dir`, from its ``config.json``.
+
+    Raises:
+        CheckpointError: The folder holds no run with a checkpoint, or a broken config.
+    """
+    config_file = Path(run_dir) / "config.json"
+    if latest_checkpoint(Path(run_dir)) is None or not config_file.is_file():
         raise CheckpointError(
             f"--resume: {run_dir} holds no hoic run with a checkpoint; start it without --resume"
         )
     try:
         stored = json.loads(config_file.read_text(encoding="utf-8"))
-        config = config_from_dict(TrainConfig, stored["config"])
+        return str(stored.get("object")), config_from_dict(TrainConfig, stored["config"])
     except (ValueError, KeyError, TypeError) as error:
         raise CheckpointError(
             f"--resume: {config_file} is not a hoic run config ({error})"
         ) from None
-    if stored.get("object") != object_name:
-        raise ConfigError(
-            f"--resume: {run_dir} trains {stored.get('object')!r}, not {object_name!r}"
-        )
+
+
+def _resumed_config(run_dir: Path, object_name: str, given: TrainConfig | None) -> TrainConfig:
+    """The config of the run to resume; a given config may change `samples` only. The
+    compensation decay keeps the run's iterations (`TrainConfig.extended`) and the new plan is
+    written to the run's ``config.json``."""
+    config_file = run_dir / "config.json"
+    stored_object, config = stored_run_config(run_dir)
+    if stored_object != object_name:
+        raise ConfigError(f"--resume: {run_dir} trains {stored_object!r}, not {object_name!r}")
     if given is None:
         return config
-    if replace(given, samples=config.samples) != config:
+    if replace(given, samples=config.samples, compensation_decay=None) != replace(
+        config, compensation_decay=None
+    ) or _decay_floor(given) != _decay_floor(config):
         raise ConfigError(
             f"--resume: the given config differs from {config_file} in more than `samples`; "
             "resume without --config, or start a new run"
         )
-    return replace(config, samples=given.samples)
+    if given.samples == config.samples:
+        return config
+    extended = config.extended(given.samples)
+    _write_config(run_dir, extended, object_name)
+    return extended
 
 
 class ImitationEnvFactory:
