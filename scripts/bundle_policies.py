@@ -61,8 +61,8 @@ def _format(value: float | None, spec: str) -> str:
 
 def _training_rows(policies: dict[str, Policy], benchmark: Path) -> list[str]:
     rows = [
-        "| object | training data | samples | iterations | wall time (h) | commit |",
-        "|:---|:---|---:|---:|---:|:---|",
+        "| object | training data | samples | iterations | trained as | wall time (h) | commit |",
+        "|:---|:---|---:|---:|:---|---:|:---|",
     ]
     for name, policy in policies.items():
         split = _split(benchmark, name)
@@ -70,10 +70,22 @@ def _training_rows(policies: dict[str, Policy], benchmark: Path) -> list[str]:
         training = policy.meta["training"]
         rows.append(
             f"| {name} | {split['sequences']} train sequences, {minutes:.0f} min "
-            f"| {training['samples']:,} | {training['iterations']} "
+            f"| {training['samples']:,} | {training['iterations']} | {_history(policy)} "
             f"| {training['wall_s'] / 3600:.2f} | {(training.get('git_commit') or '—')[:10]} |"
         )
     return rows
+
+
+def _history(policy: Policy) -> str:
+    """How the run got its samples. Each run's reward curriculum is compressed into its first
+    budget, so a run with more iterations than the curriculum's horizon was trained further
+    with ``hoic train --resume --samples N`` (which keeps the compensation decay's iterations)."""
+    training = policy.meta["training"]
+    horizon = policy.env_config.curriculum.horizon
+    if training["iterations"] <= horizon:
+        return "one run"
+    first = training["samples"] * horizon // training["iterations"]
+    return f"{first:,} samples, then `--resume --samples {training['samples']}`"
 
 
 def _figure_rows(table2: dict[str, Any]) -> list[str]:
@@ -166,7 +178,8 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         "",
         "`CONFIG.json` sets `envs_per_worker` to 10 (20 hand sizes in the split), the samples, "
         "and the compressed reward curriculum (`env.curriculum.horizon`, `phys_rate`, "
-        "`hand_rate`) given in each policy's JSON.",
+        '`hand_rate`) given in each policy\'s JSON. A policy trained further ("trained as" '
+        "above) continues that run with `hoic train --resume --samples N --out RUN ...`.",
         "",
     ]
     return "\n".join(lines)
