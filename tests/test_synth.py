@@ -175,3 +175,41 @@ def test_regrasp_lifts_one_finger_at_a_time() -> None:
     assert moved.sum(axis=1).max() == 1, "never two fingers off at once"
     assert not moved[:, C.FINGERS.index("thumb")].any()
     np.testing.assert_allclose(segment.fingers[-1], start.fingers, atol=1e-12)
+
+
+def test_a_recorded_frame_is_one_state_of_the_simulation() -> None:
+    """After `mj_step`, MuJoCo's body poses still belong to the state before the step; the
+    recorded palm must be the palm of the recorded joint angles, not one substep behind."""
+    from hoic.data.synth.generate import _Recording
+
+    manipulator, _ = _held_box()
+    scene = manipulator.scene
+    model, data, index = scene.model, scene.data, scene.index
+    data.qvel[index.hand_dofs[:3]] = (0.4, -0.3, 0.2)  # the hand moves at 0.5 m/s
+    mujoco.mj_step(model, data)
+    recording = _Recording()
+    recording.append(scene)
+    check = mujoco.MjData(model)
+    check.qpos[:] = data.qpos
+    mujoco.mj_kinematics(model, check)
+    np.testing.assert_allclose(recording.root_pos[0], check.xpos[index.palm_body], atol=1e-12)
+    np.testing.assert_allclose(recording.root_quat[0], check.xquat[index.palm_body], atol=1e-12)
+    np.testing.assert_array_equal(recording.servo_targets[0], data.ctrl[index.actuators])
+
+
+def test_ground_truth_passes_its_own_physics_audit() -> None:
+    """The generator's truth is physical by the audit's measure (both criteria), and every
+    frame carries the servo targets that made it."""
+    from hoic.data.benchmark import sequence_seed
+    from hoic.physics.audit import audit_sequence
+
+    config = SynthConfig(duration=15.0)
+    for name in C.BUILTIN_OBJECTS:
+        truth = generate_ground_truth(name, sequence_seed(0, name, "test", 4), config)
+        summary = audit_sequence(truth).input.summary
+        assert summary.phys_ratio >= 95.0, name
+        assert summary.phys_ratio_unit_consistent >= 95.0, name
+        targets = truth.extras["servo_targets"]
+        assert targets.shape == (truth.num_frames, C.NUM_HAND_DOFS)
+        # the root follows its targets closely (3000 N/m): within a few mm at every frame
+        assert np.abs(targets[:, :3] - truth.hand_root_pos).max() < 0.01, name

@@ -564,3 +564,21 @@ def test_default_scene_is_built_when_none_is_given(grasp, scene):
         corrupt(grasp, config, 12, scene).hand_joints,
         atol=1e-9,
     )
+
+
+def test_servo_targets_of_the_truth_become_evaluation_only(grasp, scene, tmp_path: Path):
+    targets = np.random.default_rng(0).normal(size=(grasp.num_frames, C.NUM_HAND_DOFS))
+    truth = dataclasses.replace(grasp, extras={"servo_targets": targets})
+    out = corrupt(truth, TrackerConfig(), 3, scene)
+    assert "servo_targets" not in out.extras
+    np.testing.assert_array_equal(out.gt["servo_targets"], targets)
+    loaded = load_sequence(save_sequence(out, tmp_path / "test.npz"), ["banana"])
+    np.testing.assert_array_equal(loaded.gt["servo_targets"], targets)
+    assert "gt_servo_targets" in np.load(tmp_path / "test.npz")
+    training = strip_ground_truth(loaded)
+    assert not training.has_ground_truth and "servo_targets" not in training.extras
+    # a wrong width is named with its key
+    arrays = out.to_arrays()
+    arrays["gt_servo_targets"] = targets[:, :20]
+    with pytest.raises(SequenceError, match="gt_servo_targets"):
+        validate_sequence(arrays, known_objects=["banana"])

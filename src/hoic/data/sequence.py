@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hoic.constants import FORMAT, NUM_FINGER_JOINTS
+from hoic.constants import FORMAT, NUM_FINGER_JOINTS, NUM_HAND_DOFS
 from hoic.errors import SequenceError
 
 POSE_FIELDS: tuple[str, ...] = (
@@ -47,6 +47,7 @@ EXTRA_WIDTHS: dict[str, int | None] = {
     "contact_torque": 3,
     "num_contacts": None,
     "reset": None,
+    "servo_targets": NUM_HAND_DOFS,
 }
 """Per-frame fields of refined outputs: (T, width), or (T,) where the width is ``None``.
 
@@ -54,8 +55,16 @@ Forces are in N and torques in N·m, world frame, about the object's centre of m
 ``contact_force``/``contact_torque`` are what the simulated contacts (hand and table) exert on the
 object at the last simulator step of the frame; ``num_contacts`` counts hand–object contacts;
 ``reset`` is 1 where the refiner lost the input and put the simulation back on it (the frame is
-then the input's pose), else 0.
+then the input's pose), else 0. ``servo_targets`` (simulated ground truth only) are the hand's
+actuator targets in `hoic.constants.HAND_DOFS` order (root slides in m, root hinges and finger
+joints in rad) during the simulator step that ended at the frame: with the generator's servo gains
+(``meta["settings"]["model"]``) they are what moved the hand. A tracker's output keeps them as
+``gt_servo_targets``, evaluation-only like every ``gt_*`` field.
 """
+
+SERVO_TARGETS = "servo_targets"
+"""The ground truth's servo targets: a field of a simulated sequence, ``gt_servo_targets`` in a
+tracked one (see `EXTRA_WIDTHS`)."""
 
 CAMERA_FIELDS: tuple[str, ...] = ("camera_K", "camera_T_cw", "image_size")
 
@@ -79,7 +88,8 @@ class Sequence:
         obj_quat: Object orientation, unit quaternions wxyz, shape (T, 4).
         valid: False where the tracker lost the frame, shape (T,) bool; ``None`` means all valid.
         gt: Ground truth of the pose fields, keyed by the base name (``"obj_pos"``, not
-            ``"gt_obj_pos"``), same shapes; for evaluation only.
+            ``"gt_obj_pos"``), same shapes, and optionally the truth's ``servo_targets``
+            (T, 26); for evaluation only.
         camera_K: OpenCV intrinsics, shape (3, 3), or ``None``.
         camera_T_cw: World-to-camera transform, shape (4, 4), or ``None``.
         image_size: Image (width, height) in px, shape (2,) int64, or ``None``.

@@ -25,6 +25,7 @@ from hoic.data.sequence import (
     GT_PREFIX,
     POSE_FIELDS,
     POSE_WIDTHS,
+    SERVO_TARGETS,
     Sequence,
 )
 from hoic.errors import SequenceError, SequenceWarning
@@ -54,6 +55,7 @@ _OPTIONAL: tuple[str, ...] = (
     "format",
     "valid",
     *(GT_PREFIX + name for name in POSE_FIELDS),
+    GT_PREFIX + SERVO_TARGETS,
     *CAMERA_FIELDS,
     "meta",
     *EXTRA_WIDTHS,
@@ -112,6 +114,10 @@ def validate_sequence(
         for name in POSE_FIELDS
         if GT_PREFIX + name in arrays
     }
+    if GT_PREFIX + SERVO_TARGETS in arrays:
+        gt[SERVO_TARGETS] = _extra(
+            SERVO_TARGETS, arrays[GT_PREFIX + SERVO_TARGETS], num_frames, GT_PREFIX + SERVO_TARGETS
+        )
     valid = None
     if "valid" in arrays:
         valid = _per_frame("valid", arrays["valid"], num_frames, None, "b", "bool")
@@ -395,16 +401,18 @@ def _clip_joints(name: str, angles: NDArray[np.float64]) -> tuple[NDArray[np.flo
     return np.clip(angles, lower, upper), message
 
 
-def _extra(name: str, value: Any, num_frames: int) -> NDArray[Any]:
+def _extra(name: str, value: Any, num_frames: int, key: str | None = None) -> NDArray[Any]:
+    """Returns a checked per-frame field of `EXTRA_WIDTHS`, stored under `key` (default `name`)."""
     width = EXTRA_WIDTHS[name]
+    key = key or name
     if width is not None:
-        return _per_frame(name, value, num_frames, width, _FLOAT_KINDS, "floating-point")
-    counts = _per_frame(name, value, num_frames, None, _INT_KINDS, "integer")
+        return _per_frame(key, value, num_frames, width, _FLOAT_KINDS, "floating-point")
+    counts = _per_frame(key, value, num_frames, None, _INT_KINDS, "integer")
     negative = counts < 0
     if negative.any():
         frame = _first_frame(negative)
         raise SequenceError(
-            name,
+            key,
             f"count {counts[frame]} is negative",
             "store a non-negative count per frame",
             frame=frame,

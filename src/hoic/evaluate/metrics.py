@@ -210,7 +210,8 @@ def ground_truth_of(sequence: Sequence) -> Sequence:
         )
     meta = {**sequence.meta, HAND_SCALE_KEY: sequence.gt_hand_scale}
     meta.pop(GT_HAND_SCALE_KEY, None)
-    return dataclasses.replace(sequence, **sequence.gt, valid=None, gt={}, meta=meta, extras={})
+    poses = {name: sequence.gt[name] for name in POSE_FIELDS}
+    return dataclasses.replace(sequence, **poses, valid=None, gt={}, meta=meta, extras={})
 
 
 def resolve_ground_truth(sequence: Sequence, ground_truth: Sequence | None = None) -> Sequence:

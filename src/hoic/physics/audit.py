@@ -395,7 +395,7 @@ def audit_sequence(
     result = audit_motion(scene, motion, fps, config)
     gt = None
     missing = [f for f in _POSE_FIELDS if f not in sequence.gt]
-    if sequence.gt and missing:
+    if missing and any(f in sequence.gt for f in _POSE_FIELDS):
         logger.info("ground truth lacks %s; auditing the input only", ", ".join(missing))
     if not missing:
         gt_motion = Motion(*(np.asarray(sequence.gt[f], dtype=np.float64) for f in _POSE_FIELDS))

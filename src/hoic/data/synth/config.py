@@ -21,14 +21,17 @@ class PhysicsPerturbation:
     Attributes:
         hand_scale: Hand size relative to the refinement model's hand (-).
         friction: Sliding friction coefficient of hand and object geoms (-); the refinement
-            model uses 1.
+            model uses 1. At most 0.7: the simulated world uses elliptic cones, and the Phys.
+            ratio's 4-edge pyramid of μ = 1 contains the friction circle of μ ≤ 1/√2 only, so
+            a world with more friction holds objects by forces the audit cannot explain
+            (docs/benchmark.md has the measurement).
         contact_timeconst: Contact stiffness as MuJoCo's solref time constant (s); the refinement
             model uses 0.01 (smaller is stiffer).
         object_mass_scale: Factor on the object's mass and inertia (-).
     """
 
     hand_scale: tuple[float, float] = (0.95, 1.05)
-    friction: tuple[float, float] = (0.7, 1.3)
+    friction: tuple[float, float] = (0.5, 0.7)
     contact_timeconst: tuple[float, float] = (0.005, 0.02)
     object_mass_scale: tuple[float, float] = (0.8, 1.2)
 
@@ -44,7 +47,8 @@ class GroundTruthModel:
     high `impratio`, which hold static friction at no extra cost per step (the no-slip solver
     does as well at 1.5–2.5× the cost). Finger pads are soft: their contacts also resist
     twisting (torsional friction, condim 4), without which a pinched bottle pivots out of the
-    grip about the line through two contacts.
+    grip about the line through two contacts; its coefficient is what the Phys. ratio's contact
+    patch (points ±2.5 mm along the tangents) can explain together with the sliding friction.
 
     Attributes:
         slide_gains: Root translation (N/m, N·s/m, N).
@@ -53,7 +57,11 @@ class GroundTruthModel:
         impratio: MuJoCo's frictional-to-normal impedance ratio (`opt.impratio`) with elliptic
             cones (-).
         condim: Contact dimensionality of hand and object geoms (4: sliding and torsional
-            friction, with the torsional coefficient of `ContactConfig.friction`).
+            friction).
+        torsional_friction: Torsional friction coefficient of hand and object geoms (m): at
+            most the patch offset of the audit's contact model (2.5 mm), with which an
+            elliptic cone of μ ≤ 0.707 lies inside the audit's 5-point patch of μ = 1
+            pyramids (MuJoCo's default, 5 mm, does not).
     """
 
     slide_gains: PDGains = field(default_factory=lambda: PDGains(3000.0, 120.0, 200.0))
@@ -61,6 +69,7 @@ class GroundTruthModel:
     finger_gains: PDGains = field(default_factory=lambda: PDGains(2.0, 0.08, 1.5))
     impratio: float = 10.0
     condim: int = 4
+    torsional_friction: float = 0.0025
 
 
 @dataclass(frozen=True)
@@ -155,6 +164,10 @@ class SynthConfig:
         max_program_failures: Failed programs (each rolled back and replaced) before the
             sequence restarts with a new grasp.
         max_restarts: New grasps tried before the generator gives up.
+        min_plausible: Least fraction of the recorded frames that the physics audit
+            (`hoic.physics.audit`, the paper's and the unit-consistent criterion) finds
+            plausible (0–1); a program that would bring the recording below it is rolled back
+            like a drop. 0 skips the audit.
     """
 
     duration: float = 60.0
@@ -165,3 +178,4 @@ class SynthConfig:
     programs: ProgramConfig = field(default_factory=ProgramConfig)
     max_program_failures: int = 100
     max_restarts: int = 20
+    min_plausible: float = 0.97

@@ -2,9 +2,11 @@
 
 The object is moved only by the hand's contacts: no compensation force, no constraint, no reset
 of its state once the grasp holds. When a program drops the object (it slips by more than the
-program's limit, touches anything but the hand, or the simulator warns), the simulation is rolled
-back to the program's start and another program is drawn; after too many failures the sequence
-starts again with a new grasp. Recorded frames therefore never contain a drop.
+program's limit, touches anything but the hand, or the simulator warns), or leaves more frames
+than `SynthConfig.min_plausible` allows that the physics audit cannot explain at the recording's
+frame rate, the simulation is rolled back to the program's start and another program is drawn;
+after too many failures the sequence starts again with a new grasp. Recorded frames therefore
+never contain a drop, and the audit finds the recording physical.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from numpy.typing import NDArray
 from hoic import __version__
 from hoic import constants as C
 from hoic.assets.hand import root_hinge_angles
-from hoic.data.sequence import Sequence
+from hoic.data.sequence import SERVO_TARGETS, Sequence
 from hoic.data.synth.config import SynthConfig
 from hoic.data.synth.grasp import (
     ContactReader,
@@ -32,6 +34,7 @@ from hoic.data.synth.grasp import (
 )
 from hoic.data.synth.physics import GroundTruthPhysics, build_ground_truth_scene
 from hoic.data.synth.programs import ProgramStart, Segment, draw_segment, probe_segments
+from hoic.physics.audit import Motion, audit_motion
 from hoic.scene import Scene
 
 logger = logging.getLogger(__name__)
@@ -49,12 +52,14 @@ _MIN_HAND_CONTACT_GAP = 3
 
 @dataclass(frozen=True)
 class _Checkpoint:
-    """The simulation, the servo targets and the recording's length at the start of a program."""
+    """The simulation, the servo targets, the recording's length and its count of implausible
+    frames at the start of a program."""
 
     state: FloatArray
     targets: tuple[FloatArray, FloatArray, FloatArray, FloatArray]
     frames: int
     programs: int
+    implausible: int
 
 
 @dataclass
@@ -66,19 +71,37 @@ class _Recording:
     joints: list[FloatArray] = field(default_factory=list)
     obj_pos: list[FloatArray] = field(default_factory=list)
     obj_quat: list[FloatArray] = field(default_factory=list)
+    servo_targets: list[FloatArray] = field(default_factory=list)
     programs: list[dict[str, Any]] = field(default_factory=list)
 
     def append(self, scene: Scene) -> None:
+        """Records the scene's current state.
+
+        After `mj_step`, `qpos` is the new state but `xpos`/`xquat` still describe the state
+        before the last integration (one substep earlier), so the kinematics are recomputed
+        first: otherwise the recorded palm trails the fingers and the object by one substep,
+        about 1 mm at 0.5 m/s, enough to lose the shallow contacts of a held grasp. The
+        simulation does not change: the next `mj_step` recomputes everything from `qpos`.
+        """
         data, index = scene.data, scene.index
+        mujoco.mj_kinematics(scene.model, data)
         self.root_pos.append(data.xpos[index.palm_body].copy())
         self.root_quat.append(data.xquat[index.palm_body].copy())
         self.joints.append(data.qpos[index.finger_qpos].copy())
         self.obj_pos.append(data.qpos[index.object_qpos[:3]].copy())
         self.obj_quat.append(data.qpos[index.object_qpos[3:]].copy())
+        self.servo_targets.append(data.ctrl[index.actuators].copy())
+
+    def _poses(self) -> tuple[list[FloatArray], ...]:
+        return (self.root_pos, self.root_quat, self.joints, self.obj_pos, self.obj_quat)
 
     def truncate(self, frames: int) -> None:
-        for values in (self.root_pos, self.root_quat, self.joints, self.obj_pos, self.obj_quat):
+        for values in (*self._poses(), self.servo_targets):
             del values[frames:]
+
+    def motion(self, start: int) -> Motion:
+        """The recorded poses from frame `start` on."""
+        return Motion(*(np.array(values[start:]) for values in self._poses()))
 
     @property
     def frames(self) -> int:
@@ -100,6 +123,9 @@ class _Manipulator:
         self.hinge_target = scene.data.ctrl[actuators[3:6]].copy()
         self.finger_target = scene.data.ctrl[actuators[6:]].copy()
         self.root_quat_target = scene.data.xquat[scene.index.palm_body].copy()
+        # The audit poses its own copy of the world, leaving the simulation state alone.
+        self.audit_scene = dataclasses.replace(scene, data=mujoco.MjData(scene.model))
+        self.implausible = 0
 
     def _warnings(self) -> int:
         return int(np.sum(self.scene.data.warning.number))
@@ -167,7 +193,9 @@ class _Manipulator:
         state = np.empty(mujoco.mj_stateSize(model, _STATE))
         mujoco.mj_getState(model, data, state, _STATE)
         targets = (self.root_target, self.root_quat_target, self.hinge_target, self.finger_target)
-        return _Checkpoint(state, targets, self.recording.frames, len(self.recording.programs))
+        return _Checkpoint(
+            state, targets, self.recording.frames, len(self.recording.programs), self.implausible
+        )
 
     def _restore(self, checkpoint: _Checkpoint) -> None:
         model, data = self.scene.model, self.scene.data
@@ -178,6 +206,28 @@ class _Manipulator:
         )
         self.recording.truncate(checkpoint.frames)
         del self.recording.programs[checkpoint.programs :]
+        self.implausible = checkpoint.implausible
+
+    def _audit(self, first: int) -> str | None:
+        """Audits the frames of the program just recorded (from `first` on) and adds those the
+        physics audit finds implausible (by either criterion) to the recording's count; returns
+        why they are too many for `SynthConfig.min_plausible`, or None.
+
+        At 30 Hz the audit sees the contacts of one instant against the object's acceleration
+        over two frames, so a contact that makes and breaks between frames (a rattling grip, a
+        finger lifted in a regrasp) leaves frames it cannot explain although the simulation was
+        physical; such programs are replaced like drops.
+        """
+        if self.config.min_plausible <= 0.0:
+            return None
+        start = max(first - 1, 0)  # one frame before: central differences at the first frame
+        audit = audit_motion(self.audit_scene, self.recording.motion(start), self.config.fps)
+        plausible = (audit.plausible & audit.plausible_unit)[first - start :]
+        implausible = self.implausible + int(np.sum(~plausible))
+        if implausible > (1.0 - self.config.min_plausible) * self.recording.frames:
+            return "frames the physics audit cannot explain"
+        self.implausible = implausible
+        return None
 
     def survives_probe(self) -> bool:
         """Whether the grasp survives `probe_segments`; the simulation state is restored after."""
@@ -202,7 +252,7 @@ class _Manipulator:
         while self.recording.frames < frames:
             segment = draw_segment(self._start(), self.config.programs, rng)
             first = self.recording.frames
-            failure = self._run(segment)
+            failure = self._run(segment) or self._audit(first)
             if failure is None:
                 self.recording.programs.append(
                     {
@@ -266,6 +316,7 @@ def _sequence(
         camera_T_cw=scene.camera_T_cw,
         image_size=scene.image_size,
         meta=meta,
+        extras={SERVO_TARGETS: np.array(recording.servo_targets)},
     )
 
 

@@ -52,7 +52,7 @@ def ground_truth_scene_config(physics: GroundTruthPhysics, model: GroundTruthMod
     contact = dataclasses.replace(
         base,
         condim=model.condim,
-        friction=(physics.friction, *base.friction[1:]),
+        friction=(physics.friction, model.torsional_friction, base.friction[2]),
         solref=(physics.contact_timeconst, base.solref[1]),
     )
     hand = HandConfig(

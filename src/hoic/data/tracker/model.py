@@ -9,7 +9,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hoic import constants as C
-from hoic.data.sequence import GT_HAND_SCALE_KEY, HAND_SCALE_KEY, POSE_FIELDS, Sequence
+from hoic.data.sequence import (
+    GT_HAND_SCALE_KEY,
+    HAND_SCALE_KEY,
+    POSE_FIELDS,
+    SERVO_TARGETS,
+    Sequence,
+)
 from hoic.data.tracker.config import ARTEFACTS, JOINT_LOWER, JOINT_UPPER, PRESETS, TrackerConfig
 from hoic.data.tracker.contacts import (
     apply_slides,
@@ -62,7 +68,8 @@ def corrupt(
 
     Returns:
         The tracked sequence: corrupted pose fields with unit quaternions and finger angles
-        inside their ranges, ``gt`` = the ground-truth pose fields, ``valid`` = false in dropped
+        inside their ranges, ``gt`` = the ground-truth pose fields (and the truth's
+        ``servo_targets`` when it has them), ``valid`` = false in dropped
         frames (and wherever the ground truth was invalid), camera fields kept, ``extras``
         dropped, and ``meta`` = the ground truth's plus ``"tracker"`` (model, preset name when
         the configuration equals one, enabled artefacts, settings, seed, event counts).
@@ -158,6 +165,8 @@ def corrupt_with_events(
         "settings": config.to_dict(),
         "events": events.summary(),
     }
+    if SERVO_TARGETS in ground_truth.extras:  # what made the truth stays with the truth
+        gt[SERVO_TARGETS] = np.array(ground_truth.extras[SERVO_TARGETS], dtype=np.float64)
     for value in (*pose.values(), *gt.values(), valid):
         value.flags.writeable = False
     tracked = dataclasses.replace(ground_truth, **pose, valid=valid, gt=gt, meta=meta, extras={})
