@@ -30,7 +30,10 @@ def test_training_files_carry_no_ground_truth(written: dict[str, Path]) -> None:
     test = load_sequence(written["test"] / "box_test_000.npz")
     assert not train.has_ground_truth and train.meta["ground_truth_stripped"]
     assert test.has_ground_truth
-    assert set(test.gt) == {"hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat"}
+    poses = {"hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat"}
+    assert set(test.gt) == poses | {"servo_targets"}  # what made the truth, evaluation only
+    assert test.gt["servo_targets"].shape == (test.num_frames, 26)
+    assert "servo_targets" not in train.extras and "gt_servo_targets" not in train.to_arrays()
     assert not np.allclose(test.obj_pos, test.gt["obj_pos"]), "the input is corrupted"
     assert 0.95 <= test.gt_hand_scale <= 1.05
     assert abs(test.hand_scale / test.gt_hand_scale - 1.0) <= 0.03  # the tracker's estimate
@@ -61,6 +64,15 @@ def test_sequence_seeds_differ_by_object_split_and_number() -> None:
         for k in range(3)
     }
     assert len(seeds) == 18
+
+
+def test_default_plan_has_ten_test_and_five_validation_minutes_per_object() -> None:
+    from hoic.data.benchmark import DEFAULT_PLAN
+
+    for name in ("box", "bottle", "banana"):
+        counts = {p.split: p.count for p in DEFAULT_PLAN if p.object == name}
+        assert counts == {"train": 20, "val": 5, "test": 10}
+    assert {p.duration for p in DEFAULT_PLAN} == {60.0}
 
 
 def test_plans_and_bad_input() -> None:

@@ -54,10 +54,10 @@ class SplitPlan:
 DEFAULT_PLAN: tuple[SplitPlan, ...] = tuple(
     SplitPlan(name, split, count, 60.0)
     for name in BUILTIN_OBJECTS
-    for split, count in (("train", 20), ("val", 1), ("test", 2))
+    for split, count in (("train", 20), ("val", 5), ("test", 10))
 )
-"""The default benchmark: per built-in object, 20 min of training sequences, one validation and
-two test sequences, all 60 s long."""
+"""The default benchmark: per built-in object, 20 min of training sequences, five validation and
+ten test sequences, all 60 s long."""
 
 
 @dataclass(frozen=True)
