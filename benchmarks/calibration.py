@@ -1,8 +1,9 @@
 """Calibration of the tracker model on the bundled test set (or on given files).
 
 Prints, per sequence and on average, what the audit measures for the tracker's output ("input")
-and for the ground truth: mean penetration (mm), the Phys. ratio (%), and the fingertip 3-D error
-of the input against the ground truth (mm), with the share of frames the tracker lost.
+and for the ground truth: mean penetration (mm), the Phys. ratio (%; the ground truth's also by
+the unit-consistent criterion), and the fingertip 3-D error of the input against the ground truth
+(mm), with the share of frames the tracker lost; then the lowest ground-truth Phys. ratio.
 
     python benchmarks/calibration.py [FILE ...] [--json OUT]
 """
@@ -26,6 +27,7 @@ KEYS = (
     "penetration_mm_gt",
     "phys_ratio_input",
     "phys_ratio_gt",
+    "phys_ratio_unit_gt",
     "fingertip_error_mm",
     "invalid_fraction",
 )
@@ -42,6 +44,7 @@ def measure(path: Path) -> dict[str, float]:
         "penetration_mm_gt": audit.gt.summary.penetration_mm_mean,
         "phys_ratio_input": audit.input.summary.phys_ratio,
         "phys_ratio_gt": audit.gt.summary.phys_ratio,
+        "phys_ratio_unit_gt": audit.gt.summary.phys_ratio_unit_consistent,
         "fingertip_error_mm": float(np.mean(fingertip_error(sequence)) * 1000.0),
         "invalid_fraction": float(np.mean(~sequence.valid_mask)),
     }
@@ -60,9 +63,12 @@ def main() -> None:
     print(header)
     for name, row in [*((Path(p).name, r) for p, r in rows.items()), ("mean", mean)]:
         print(f"{name:<28}" + "".join(f"{row[key]:>22.3f}" for key in KEYS))
+    lowest = min(min(row["phys_ratio_gt"], row["phys_ratio_unit_gt"]) for row in rows.values())
+    print(f"lowest ground-truth Phys. ratio (either criterion): {lowest:.1f} %")
     print(f"({len(rows)} sequences in {time.perf_counter() - started:.1f} s)")
     if args.json:
-        args.json.write_text(json.dumps({"sequences": rows, "mean": mean}, indent=1) + "\n")
+        payload = {"sequences": rows, "mean": mean, "lowest_phys_ratio_gt": lowest}
+        args.json.write_text(json.dumps(payload, indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -271,7 +271,7 @@ def _experiment_table2(args: argparse.Namespace) -> None:
     config = Table2Config(
         objects=tuple(args.objects.split(",")), iou_scale=args.iou_scale, workers=args.workers
     )
-    results = run_table2(config, args.out, policies=args.policies, sequences=args.sequences)
+    results = run_table2(config, args.out, policies=args.policies, data=args.data)
     print(table2_markdown(results["objects"]))
     print(f"wrote {args.out / 'table2.md'}, {args.out / 'results.json'}")
 
@@ -499,7 +499,11 @@ def _build_parser() -> argparse.ArgumentParser:
         "--policies", type=Path, help="folder of OBJECT.json + .safetensors (default: bundled)"
     )
     table2.add_argument(
-        "--sequences", type=Path, help="folder of OBJECT_*.npz test sequences (default: bundled)"
+        "--data",
+        "--sequences",
+        type=Path,
+        help="benchmark folder (its OBJECT/test splits) or folder of OBJECT_*.npz test "
+        "sequences (default: the bundled test set)",
     )
     table2.add_argument(
         "--iou-scale", type=float, default=0.5, help="IoU mask resolution relative to the camera"

@@ -25,7 +25,7 @@ import logging
 import math
 import multiprocessing
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -288,15 +288,31 @@ def evaluate_policy(
         Per sequence (file stem), the metrics of each evaluated column plus ``resets`` (how
         often the simulation was put back on the input; 0 for the kinematic columns).
     """
-    jobs = [(policy_path, path, out / path.stem, evaluation) for path in sequences]
+    jobs = [(policy_path, path, out / path.stem) for path in sequences]
+    results = evaluate_jobs(jobs, evaluation, workers)
+    return {path.stem: columns for path, columns in zip(sequences, results, strict=True)}
+
+
+def evaluate_jobs(
+    jobs: list[tuple[Path, Path, Path]], evaluation: EvaluationConfig, workers: int = 1
+) -> Iterator[Columns]:
+    """Refines and evaluates each (policy, test sequence, output folder) job as
+    `evaluate_policy` does, in parallel; yields each job's columns in order, as it finishes.
+
+    Args:
+        jobs: The jobs; policies may differ between them.
+        evaluation: The evaluation settings.
+        workers: Worker processes, each evaluating one job at a time (1: in this process).
+    """
     workers = max(1, min(workers, len(jobs)))
     if workers == 1:
-        results = [_evaluate_sequence(*job) for job in jobs]
-    else:  # fresh interpreters: each worker makes its own OpenGL context
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            results = list(pool.map(_evaluate_sequence, *zip(*jobs, strict=True)))
-    return {path.stem: columns for path, columns in zip(sequences, results, strict=True)}
+        for job in jobs:
+            yield _evaluate_sequence(*job, evaluation)
+        return
+    # fresh interpreters: each worker makes its own OpenGL context
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        yield from pool.map(_evaluate_sequence, *zip(*jobs, strict=True), [evaluation] * len(jobs))
 
 
 def _evaluate_sequence(

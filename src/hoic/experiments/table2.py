@@ -1,17 +1,22 @@
-"""`hoic experiment table2`: the paper's Table 2 on the bundled test set, without training.
+"""`hoic experiment table2`: the paper's Table 2 on a test set, without training.
 
 For each object, its policy (the one shipped with hoic, or ``DIR/OBJECT.{json,safetensors}``)
 refines every test sequence of the object with its deterministic mean action, the ground truth
 held back; each refinement is evaluated against the ground truth beside the kinematic input and
 the two baselines (``smoothing``: the input smoothed and pushed out of the object; ``pd_only``:
-PD tracking of the input in the simulator, without a policy). The report is the mean over the
-sequences per object and column: the paper's Table 2 metrics (APE, object IoU, Phys. ratio,
-penetration, hand and object smoothness as mean accelerations), the fingertip error against the
-ground truth, and the contact support and compensation share of design.md; beside them the
-paper's own figures for its method (its recordings and tracker: for scale, not a comparison).
+PD tracking of the input in the simulator, without a policy). The test set is the bundled one
+(two sequences per object, for the demo) or a benchmark's test split (``hoic data benchmark``:
+ten per object). The report gives, per object and column, the mean over the sequences, their
+standard deviation and the worst sequence, for the paper's Table 2 metrics (APE, object IoU,
+Phys. ratio, penetration, hand and object smoothness as mean accelerations), the fingertip error
+against the ground truth, and the contact support and compensation share of design.md; beside
+them the paper's own figures for its method (its recordings and tracker: for scale, not a
+comparison).
 
-Evaluations are cached per object on the SHA-256 of the policy files, of the test sequences and
-on the IoU resolution, so a rerun with the same inputs only rewrites the report.
+Sequences of all objects are evaluated in one pool of worker processes. Each evaluation is
+cached in its sequence's folder on the SHA-256 of the policy files and of the sequence file and
+on the IoU resolution, so an interrupted run resumes and a rerun with the same inputs only
+rewrites the report.
 """
 
 from __future__ import annotations
@@ -19,20 +24,17 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hoic.errors import ConfigError
-from hoic.experiments.ablation import (
-    evaluate_policy,
-    finite,
-    metric_table,
-    read_cached,
-    write_cached,
-)
+from hoic.experiments.ablation import Columns, evaluate_jobs, finite, read_cached
 from hoic.io_utils import write_text_atomic
 from hoic.policy.bundled_policies import object_policy
 
@@ -92,7 +94,8 @@ class Table2Config:
     Attributes:
         objects: The objects, each with a policy and test sequences.
         iou_scale: Size of the IoU masks relative to the camera image (0–1).
-        workers: Worker processes, each evaluating one test sequence at a time.
+        workers: Worker processes, each evaluating one test sequence at a time (sequences of
+            all objects share them).
     """
 
     objects: tuple[str, ...] = OBJECTS
@@ -110,7 +113,9 @@ class Table2Config:
 
 
 def sequences_of(object_name: str, folder: Path | None) -> list[Path]:
-    """The test sequences of an object: ``folder/OBJECT_*.npz``, or the bundled ones.
+    """The test sequences of an object: those of a benchmark's test split
+    (``folder/OBJECT/test/OBJECT_*.npz``, as `hoic data benchmark` writes them), else
+    ``folder/OBJECT_*.npz``, or the bundled ones when `folder` is None.
 
     Raises:
         ConfigError: `folder` holds none of the object's.
@@ -120,11 +125,13 @@ def sequences_of(object_name: str, folder: Path | None) -> list[Path]:
         from hoic.data.bundled import bundled_sequences
 
         return bundled_sequences(object_name)
-    paths = sorted(folder.glob(f"{object_name}_*.npz"))
+    split = folder / object_name / "test"
+    paths = sorted((split if split.is_dir() else folder).glob(f"{object_name}_*.npz"))
     if not paths:
         raise ConfigError(
-            f"sequences = {str(folder)!r} holds no {object_name}_*.npz; fix: put the "
-            f"{object_name} test sequences there (e.g. hoic data synth --split test)"
+            f"data = {str(folder)!r} holds no {object_name}_*.npz, nor {object_name}/test/; "
+            f"fix: pass a benchmark folder (hoic data benchmark --out DIR) or a folder of "
+            f"{object_name} test sequences"
         )
     return paths
 
@@ -151,16 +158,91 @@ def _check_objects(objects: tuple[str, ...]) -> None:
             )
 
 
+def _lower_is_better(key: str) -> bool:
+    from hoic.evaluate.report import METRICS as ROWS
+
+    return not any(m.key == key and m.higher_is_better for m in ROWS)
+
+
+def spread(per_sequence: Mapping[str, Columns]) -> dict[str, Any]:
+    """The statistics of each column's values over the sequences (missing values ignored).
+
+    Args:
+        per_sequence: Sequence name → column → metric → value (NaN where missing).
+
+    Returns:
+        ``{"columns": means, "std": standard deviations (sample, n − 1; 0 for one sequence),
+        "worst": the worst sequence's value, "worst_sequence": its name}``, each
+        ``{COLUMN: {METRIC: ...}}``; worst is the highest value of a metric where lower is
+        better (``resets`` among them) and the lowest of the others.
+    """
+    first = next(iter(per_sequence.values()))
+    out: dict[str, Any] = {"columns": {}, "std": {}, "worst": {}, "worst_sequence": {}}
+    for column, metrics in first.items():
+        for part in out.values():
+            part[column] = {}
+        for key in metrics:
+            named = [
+                (name, s[column][key])
+                for name, s in per_sequence.items()
+                if math.isfinite(s[column][key])
+            ]
+            values = np.array([v for _, v in named])
+            if not named:
+                out["columns"][column][key] = out["std"][column][key] = math.nan
+                out["worst"][column][key], out["worst_sequence"][column][key] = math.nan, None
+                continue
+            pick = np.argmax if _lower_is_better(key) else np.argmin
+            worst = int(pick(values))
+            out["columns"][column][key] = float(values.mean())
+            out["std"][column][key] = float(values.std(ddof=1)) if len(values) > 1 else 0.0
+            out["worst"][column][key] = named[worst][1]
+            out["worst_sequence"][column][key] = named[worst][0]
+    return out
+
+
+def _cell(entry: Mapping[str, Any], column: str, key: str, decimals: int) -> str:
+    from hoic.evaluate.report import MISSING
+
+    if column == "paper":
+        value = entry["paper"].get(key, math.nan)
+        return f"{value:.{decimals}f}" if math.isfinite(value) else MISSING
+    mean = entry["columns"][column].get(key, math.nan)
+    if not math.isfinite(mean):
+        return MISSING
+    if len(entry["sequences"]) == 1:
+        return f"{mean:.{decimals}f}"
+    std, worst = entry["std"][column][key], entry["worst"][column][key]
+    return f"{mean:.{decimals}f} ± {std:.{decimals}f} ({worst:.{decimals}f})"
+
+
+def _object_table(entry: Mapping[str, Any]) -> str:
+    from hoic.evaluate.report import METRICS as ROWS
+
+    columns = [c for c in COLUMNS if c in entry["columns"] or (c == "paper" and entry["paper"])]
+    lines = ["| metric | " + " | ".join(columns) + " |", "|:---|" + "---:|" * len(columns)]
+    for row in ROWS:
+        if row.key not in METRICS:
+            continue
+        cells = [_cell(entry, column, row.key, row.decimals) for column in columns]
+        if all(cell == "—" for cell in cells):
+            continue
+        lines.append(f"| {row.heading} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def table2_markdown(objects: Mapping[str, Mapping[str, Any]]) -> str:
     """The report of `run_table2`'s results: one table per object."""
     lines = [
         "# Table 2: the test sequences refined by each object's policy",
         "",
-        "Mean over each object's test sequences, refined without their ground truth. Columns: "
-        "`input` (the kinematic tracker), `smoothing` (the input smoothed and pushed out of the "
-        "object), `pd_only` (PD tracking of the input in the simulator, no policy), `hoic`; "
-        "`paper`: the HOIC paper's Table 2 for its method, on its own recordings and tracker "
-        "(IoU as a fraction, smoothness as m/s²; for scale).",
+        "Each cell: mean ± standard deviation over the object's test sequences (the worst "
+        "sequence in brackets), refined without their ground truth. Columns: `input` (the "
+        "kinematic tracker), `smoothing` (the input smoothed and pushed out of the object), "
+        "`pd_only` (PD tracking of the input in the simulator, no policy), `hoic`; `paper`: the "
+        "HOIC paper's Table 2 for its method, on its own recordings and tracker (IoU as a "
+        "fraction, smoothness as m/s²; for scale). ↓ lower is better, ↑ higher is better; — not "
+        "available.",
         "",
     ]
     for name, entry in objects.items():
@@ -168,18 +250,55 @@ def table2_markdown(objects: Mapping[str, Mapping[str, Any]]) -> str:
         samples = policy["samples"]
         sequences = [s["name"] for s in entry["sequences"]]
         resets = entry["columns"]["hoic"]["resets"]
-        paper = {"paper": entry["paper"]} if entry["paper"] else {}
-        table = metric_table({**entry["columns"], **paper}, COLUMNS, METRICS)
+        worst_resets = entry["worst"]["hoic"]["resets"]
         lines += [
             f"## {name}",
             "",
             f"Policy: {policy['source']}, {'?' if samples is None else f'{samples:,}'} samples, "
-            f"commit {policy['commit'] or 'unknown'}. Test sequences: {', '.join(sequences)}; "
-            f"hoic resets to the input per sequence: {resets:.1f}.",
+            f"commit {policy['commit'] or 'unknown'}. Test sequences ({len(sequences)}): "
+            f"{', '.join(sequences)}; hoic resets to the input per sequence: {resets:.1f} "
+            f"(worst {worst_resets:.0f}, {entry['worst_sequence']['hoic']['resets']}).",
             "",
-            table.to_markdown(),
+            _object_table(entry),
         ]
     return "\n".join(lines)
+
+
+def _evaluations(
+    inputs: Mapping[str, tuple[Path, list[Path]]], out: Path, iou_scale: float, workers: int
+) -> dict[str, dict[str, Columns]]:
+    """Per object, per sequence (file stem), the evaluated columns: cached ones read back, the
+    others evaluated in one pool and cached as they finish."""
+    from hoic.evaluate.metrics import MetricsConfig
+    from hoic.evaluate.runner import EvaluationConfig
+
+    evaluation = EvaluationConfig(
+        baselines=True, video=False, metrics=MetricsConfig(iou_scale=iou_scale)
+    )
+    results: dict[str, dict[str, Columns]] = {name: {} for name in inputs}
+    missing: list[tuple[str, Path, Path, dict[str, Any]]] = []
+    for name, (policy, paths) in inputs.items():
+        policy_sha = sha256_of([policy.with_suffix(".json"), policy.with_suffix(".safetensors")])
+        for path in paths:
+            key = {
+                "policy_sha256": policy_sha,
+                "sequence_sha256": sha256_of([path]),
+                "iou_scale": iou_scale,
+            }
+            cached = read_cached(out / name / path.stem / "columns.json", key)
+            results[name][path.stem] = {} if cached is None else cached["columns"]
+            if cached is None:
+                missing.append((name, policy, path, key))
+    jobs = [(policy, path, out / name / path.stem) for name, policy, path, _ in missing]
+    for (name, _, path, key), columns in zip(
+        missing, evaluate_jobs(jobs, evaluation, workers), strict=True
+    ):
+        payload = {**key, "columns": columns}
+        write_text_atomic(
+            out / name / path.stem / "columns.json", json.dumps(finite(payload), indent=1)
+        )
+        results[name][path.stem] = columns
+    return results
 
 
 def run_table2(
@@ -187,62 +306,49 @@ def run_table2(
     out: str | os.PathLike[str],
     *,
     policies: str | os.PathLike[str] | None = None,
-    sequences: str | os.PathLike[str] | None = None,
+    data: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Refines and evaluates every test sequence of each object with its policy; writes
     ``table2.md``, ``results.json`` and per sequence ``OBJECT/SEQUENCE/`` (table, per-frame
-    plots) into `out`, and returns the results.
+    plots, the cached columns) into `out`, and returns the results.
 
     Args:
-        config: The objects and the IoU resolution.
+        config: The objects, the IoU resolution and the worker processes.
         out: The output folder (reused: evaluations of unchanged inputs are not repeated).
         policies: A folder of ``OBJECT.json`` + ``OBJECT.safetensors`` (default: the policies
             shipped with hoic).
-        sequences: A folder of ``OBJECT_*.npz`` test sequences with ground truth (default: the
-            bundled test set).
+        data: A benchmark folder (its ``OBJECT/test/`` splits) or a folder of ``OBJECT_*.npz``
+            test sequences with ground truth (default: the bundled test set).
 
     Returns:
-        ``{"config": ..., "objects": {OBJECT: {"columns": {COLUMN: {METRIC: mean}},
-        "sequences": [{"name": ..., "columns": ...}], "policy": {...}, "paper": {...}}}}``.
+        ``{"config": ..., "objects": {OBJECT: {"columns": {COLUMN: {METRIC: mean}}, "std": ...,
+        "worst": ..., "worst_sequence": ..., "sequences": [{"name": ..., "columns": ...}],
+        "policy": {...}, "paper": {...}}}}`` (see `spread`).
 
     Raises:
         ConfigError: An unknown object, or a folder without an object's policy or sequences
             (before any work).
     """
-    from hoic.evaluate.metrics import MetricsConfig
-    from hoic.evaluate.runner import EvaluationConfig
-
     _check_objects(config.objects)
     policy_folder = None if policies is None else Path(policies)
-    sequence_folder = None if sequences is None else Path(sequences)
+    data_folder = None if data is None else Path(data)
     inputs = {
-        name: (object_policy(name, policy_folder), sequences_of(name, sequence_folder))
+        name: (object_policy(name, policy_folder), sequences_of(name, data_folder))
         for name in config.objects
     }
     out = Path(out)
-    evaluation = EvaluationConfig(
-        baselines=True, video=False, metrics=MetricsConfig(iou_scale=config.iou_scale)
-    )
+    evaluated = _evaluations(inputs, out, config.iou_scale, config.workers)
     objects: dict[str, Any] = {}
-    for name, (policy, paths) in inputs.items():
-        files = [policy.with_suffix(".json"), policy.with_suffix(".safetensors")]
-        key = {
-            "policy_sha256": sha256_of(files),
-            "sequences_sha256": sha256_of(paths),
-            "iou_scale": config.iou_scale,
-        }
-        summary_path = out / name / "summary.json"
-        summary = read_cached(summary_path, key)
-        if summary is None:
-            evaluated = evaluate_policy(policy, paths, out / name, evaluation, config.workers)
-            summary = write_cached(summary_path, key, evaluated)
-        training = json.loads(files[0].read_text(encoding="utf-8")).get("training", {})
+    for name, (policy, _) in inputs.items():
+        meta = json.loads(policy.with_suffix(".json").read_text(encoding="utf-8"))
+        training = meta.get("training", {})
+        policy_sha = sha256_of([policy.with_suffix(".json"), policy.with_suffix(".safetensors")])
         objects[name] = {
-            "columns": summary["columns"],
-            "sequences": [{"name": s, "columns": c} for s, c in summary["sequences"].items()],
+            **spread(evaluated[name]),
+            "sequences": [{"name": s, "columns": c} for s, c in evaluated[name].items()],
             "policy": {
                 "source": "bundled" if policy_folder is None else f"{policy_folder.name}/{name}",
-                "sha256": key["policy_sha256"],
+                "sha256": policy_sha,
                 "samples": training.get("samples"),
                 "iterations": training.get("iterations"),
                 "commit": training.get("git_commit"),
