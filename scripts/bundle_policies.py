@@ -88,6 +88,11 @@ def _history(policy: Policy) -> str:
     return f"{first:,} samples, then `--resume --samples {training['samples']}`"
 
 
+def _test_set(table2: dict[str, Any]) -> str:
+    counts = sorted({len(result["sequences"]) for result in table2["objects"].values()})
+    return f"{'/'.join(map(str, counts))} test sequences of each object"
+
+
 def _figure_rows(table2: dict[str, Any]) -> list[str]:
     objects = table2["objects"]
     header = ["| metric |"]
@@ -137,8 +142,9 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         "## Training",
         "",
         f"Machine: {_cpu()}. Data: the default synthetic benchmark (`hoic data benchmark`, "
-        "seed 0), its train split of each object (60-s sequences of several tracked hand "
-        "sizes, the tracker's noise and biases; no ground truth is read).",
+        "seed 0) as the commit in the table wrote it, its train split of each object (60-s "
+        "sequences of several tracked hand sizes, the tracker's noise and biases; no ground "
+        "truth is read).",
         "",
         *_training_rows(policies, benchmark),
         "",
@@ -160,8 +166,8 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         lines += [
             "## Figures",
             "",
-            "`hoic experiment table2`: the bundled test sequences of each object (mean over "
-            "them), refined vs the kinematic input, against ground truth.",
+            f"`hoic experiment table2`: {_test_set(table2)}, refined vs the kinematic input, "
+            "against ground truth (mean over the sequences).",
             "",
             *_figure_rows(table2),
             "",
@@ -173,7 +179,7 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         "hoic data benchmark --out BENCH",
         "hoic train --object box --data BENCH/box/train --out RUN --config CONFIG.json",
         "hoic policy export RUN --out box",
-        "hoic experiment table2 --out DIR",
+        "hoic experiment table2 --data BENCH --out DIR",
         "```",
         "",
         "`CONFIG.json` sets `envs_per_worker` to 10 (20 hand sizes in the split), the samples, "

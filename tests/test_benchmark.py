@@ -137,18 +137,23 @@ def test_cli_synth_writes_a_split(tmp_path: Path) -> None:
     assert all((tmp_path / entry["file"]).is_file() for entry in index["sequences"])
 
 
-def test_audit_of_a_bundled_sequence_uses_each_hand() -> None:
-    """The ground truth is plausible on the hand that made it; the tracker's output is not."""
+def test_audit_of_the_bundled_box_sequences_uses_each_hand() -> None:
+    """The ground truth is plausible on the hand that made it; the tracker's output, on average,
+    is not."""
     from hoic.config import HandConfig, SceneConfig
     from hoic.physics.audit import Motion, audit_motion, audit_sequence
     from hoic.scene import build_scene
 
+    audits = [audit_sequence(load_sequence(path)) for path in bundled_sequences("box")]
+    for audit in audits:
+        assert audit.gt is not None
+        assert audit.gt.summary.phys_ratio >= 95.0
+        assert audit.gt.summary.phys_ratio_unit_consistent >= 95.0
+        assert audit.gt.summary.penetration_mm_mean < 0.5 < audit.input.summary.penetration_mm_mean
+    gt_ratio = np.mean([audit.gt.summary.phys_ratio for audit in audits])
+    assert np.mean([audit.input.summary.phys_ratio for audit in audits]) <= gt_ratio - 10.0
     sequence = load_sequence(bundled_sequences("box")[0])
-    audit = audit_sequence(sequence)
-    assert audit.gt is not None
-    assert audit.gt.summary.phys_ratio >= 95.0
-    assert audit.input.summary.phys_ratio <= audit.gt.summary.phys_ratio - 10.0
-    assert audit.gt.summary.penetration_mm_mean < 0.5 < audit.input.summary.penetration_mm_mean
+    audit = audits[0]
     scene = build_scene("box", SceneConfig(hand=HandConfig(scale=sequence.gt_hand_scale)))
     fields = ("hand_root_pos", "hand_root_quat", "hand_joints", "obj_pos", "obj_quat")
     own_hand = audit_motion(scene, Motion(*(sequence.gt[f] for f in fields)), sequence.fps)

@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
-from hoic.data.sequence import Sequence
+from hoic.data.sequence import POSE_FIELDS, Sequence
 from hoic.envs import ENV_ID, EnvConfig, HOImitationEnv, RewardForm, observation_size
 from hoic.envs.config import ActionConfig, Curriculum, RewardConfig
 from hoic.envs.kernels import ERROR_NAMES, RECORD_NAMES, object_com_velocity
@@ -43,7 +43,7 @@ def gt_reference(object_name: str = "box", frames: int = 60, index: int = 0) -> 
     seq = load_sequence(bundled_sequences(object_name)[index])
     seq = dataclasses.replace(
         seq,
-        **{k: seq.gt[k] for k in seq.gt},
+        **{k: seq.gt[k] for k in POSE_FIELDS},
         gt={},
         valid=None,
         meta={**seq.meta, "hand_scale": seq.gt_hand_scale},
@@ -144,11 +144,14 @@ def test_observation_matches_its_layout(box_env: HOImitationEnv) -> None:
     np.testing.assert_allclose(omega_w, ref.obj_omega[10], atol=1e-9)
 
 
-def test_zero_residual_follows_the_ground_truth_hand(box_env: HOImitationEnv) -> None:
-    """Bound: hand points within 1 cm (mean) and palm within 1 cm over 15 steps (0.5 s)."""
-    box_env.reset(options={"sequence": 0, "frame": 0})
+def test_zero_residual_follows_the_ground_truth_hand() -> None:
+    """Bound: hand points within 1 cm (mean) and palm within 1 cm over 15 steps (0.5 s), on a
+    slow start (the second box sequence tilts at under 2 cm/s; the authors' servos trail a moving
+    target by kd/kp = 0.1 s, 4 cm at the first sequence's 0.4 m/s)."""
+    env = HOImitationEnv("box", [gt_reference(index=1)])
+    env.reset(options={"sequence": 0, "frame": 0})
     for _ in range(15):
-        *_, terminated, truncated, info = box_env.step(np.zeros(32))
+        *_, terminated, truncated, info = env.step(np.zeros(32))
         assert info["hand_points"] < 0.01
         assert info["palm_position"] < 0.01
         assert info["finger_angle"] < 0.1

@@ -14,6 +14,7 @@ from hoic import constants as C
 from hoic.assets.catalog import load_object
 from hoic.data import Sequence, load_sequence
 from hoic.data.bundled import bundled_sequences
+from hoic.data.sequence import POSE_FIELDS
 from hoic.errors import SequenceError
 from hoic.evaluate.metrics import (
     METRIC_KEYS,
@@ -55,7 +56,8 @@ def box_input() -> Sequence:
 
 def _exact(sequence: Sequence) -> Sequence:
     """The sequence with its pose fields replaced by its ground truth (on the truth's hand)."""
-    return dataclasses.replace(sequence, **sequence.gt, meta={"hand_scale": sequence.gt_hand_scale})
+    poses = {name: sequence.gt[name] for name in POSE_FIELDS}
+    return dataclasses.replace(sequence, **poses, meta={"hand_scale": sequence.gt_hand_scale})
 
 
 def _with_gt_poses(sequence: Sequence, **changes: np.ndarray) -> Sequence:
@@ -97,7 +99,7 @@ def _box_scene_sequence(
 
 
 def test_hand_points_start_at_the_root_and_end_with_the_fingertips(box_input):
-    poses = {name: getattr(box_input, name) for name in box_input.gt}
+    poses = {name: getattr(box_input, name) for name in POSE_FIELDS}
     points = hand_points("box", poses, 1.0)
     assert points.shape == (3, 21, 3)
     np.testing.assert_allclose(points[:, 0], box_input.hand_root_pos, atol=1e-12)  # the palm
@@ -105,7 +107,7 @@ def test_hand_points_start_at_the_root_and_end_with_the_fingertips(box_input):
 
 
 def test_hand_points_scale_about_the_root(box_input):
-    poses = {name: getattr(box_input, name) for name in box_input.gt}
+    poses = {name: getattr(box_input, name) for name in POSE_FIELDS}
     root = box_input.hand_root_pos[:, None]
     small, large = hand_points("box", poses, 1.0), hand_points("box", poses, 1.1)
     np.testing.assert_allclose(large - root, 1.1 * (small - root), atol=1e-12)
@@ -133,7 +135,7 @@ def test_a_larger_hand_counts_as_fingertip_error(box_input):
     """Same poses on a hand 10 % larger: each tip is off by 10 % of its distance from the root."""
     exact = _exact(box_input)
     larger = dataclasses.replace(exact, meta={"hand_scale": 1.1, "gt_hand_scale": 1.0})
-    poses = {name: getattr(exact, name) for name in exact.gt}
+    poses = {name: getattr(exact, name) for name in POSE_FIELDS}
     tips = fingertip_positions("box", poses, 1.0)
     expected = 0.1 * np.linalg.norm(tips - exact.hand_root_pos[:, None], axis=-1)
     np.testing.assert_allclose(fingertip_error(larger), expected, atol=1e-12)

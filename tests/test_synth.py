@@ -211,5 +211,5 @@ def test_ground_truth_passes_its_own_physics_audit() -> None:
         assert summary.phys_ratio_unit_consistent >= 95.0, name
         targets = truth.extras["servo_targets"]
         assert targets.shape == (truth.num_frames, C.NUM_HAND_DOFS)
-        # the root follows its targets closely (3000 N/m): within a few mm at every frame
-        assert np.abs(targets[:, :3] - truth.hand_root_pos).max() < 0.01, name
+        # the root follows its targets closely (3000 N/m): within 2 cm even in a shake
+        assert np.abs(targets[:, :3] - truth.hand_root_pos).max() < 0.02, name

@@ -289,6 +289,8 @@ def _evaluations(
             results[name][path.stem] = {} if cached is None else cached["columns"]
             if cached is None:
                 missing.append((name, policy, path, key))
+    if not missing:
+        return results
     jobs = [(policy, path, out / name / path.stem) for name, policy, path, _ in missing]
     for (name, _, path, key), columns in zip(
         missing, evaluate_jobs(jobs, evaluation, workers), strict=True

@@ -12,12 +12,13 @@ the authors' online system did.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from hoic.data.tracker.config import JOINT_LOWER, JOINT_UPPER
 from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.envs.reference import Reference
 from hoic.errors import ConfigError
@@ -156,9 +157,13 @@ class ControlLoop:
 
     def _frame_out(self, reset: bool, num_contacts: int) -> RefinedFrame:
         env = self.env
+        state = read_state(env.scene)
+        # MuJoCo's soft joint limits let a squeezing finger pass its range by ~0.01 rad; the
+        # output, offline or streamed, stays within the ranges that a sequence file allows.
+        joints = np.clip(state.hand_joints, JOINT_LOWER, JOINT_UPPER)
         return RefinedFrame(
             index=self._frame,
-            state=read_state(env.scene),
+            state=replace(state, hand_joints=joints),
             compensation=env.compensation_wrench,
             residual=env.residual_wrench,
             contact=env.contact_wrench,

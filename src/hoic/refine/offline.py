@@ -11,7 +11,6 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from hoic.data.sequence import GT_HAND_SCALE_KEY, Sequence
-from hoic.data.tracker.config import JOINT_LOWER, JOINT_UPPER
 from hoic.envs import EnvConfig
 from hoic.envs.config import TerminationConfig
 from hoic.envs.reference import build_reference
@@ -83,7 +82,7 @@ def assemble_output(
         object=source.object,
         hand_root_pos=np.array([s.hand_root_pos for s in states]),
         hand_root_quat=np.array([s.hand_root_quat for s in states]),
-        hand_joints=np.clip([s.hand_joints for s in states], JOINT_LOWER, JOINT_UPPER),
+        hand_joints=np.array([s.hand_joints for s in states]),
         obj_pos=np.array([s.obj_pos for s in states]),
         obj_quat=np.array([s.obj_quat for s in states]),
         camera_K=source.camera_K,
