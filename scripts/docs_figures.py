@@ -19,6 +19,7 @@ from PIL import Image, ImageDraw
 from hoic.config import HandConfig, SceneConfig
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
+from hoic.data.sequence import POSE_FIELDS
 from hoic.evaluate.plots import plot_trajectories
 from hoic.physics.audit import audit_sequence
 from hoic.render.offscreen import SceneRenderer, orbit_camera, save_png
@@ -60,7 +61,7 @@ def main() -> None:
         f"deepest frame {t}: {audit.input.penetration_mm[t]:.1f} mm (input), "
         f"{audit.gt.penetration_mm[t]:.1f} mm (ground truth)"
     )
-    poses = {name: np.asarray(getattr(sequence, name)) for name in sequence.gt}
+    poses = {name: np.asarray(getattr(sequence, name)) for name in POSE_FIELDS}
     panels = []
     for label, pose, scale in (
         ("ground truth", sequence.gt, sequence.gt_hand_scale),
