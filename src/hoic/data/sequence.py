@@ -49,7 +49,8 @@ EXTRA_WIDTHS: dict[str, int | None] = {
     "reset": None,
     "servo_targets": NUM_HAND_DOFS,
 }
-"""Per-frame fields of refined outputs: (T, width), or (T,) where the width is ``None``.
+"""Per-frame fields beyond the poses, of refined outputs and of simulated ground truth: (T, width),
+or (T,) where the width is ``None``.
 
 Forces are in N and torques in N·m, world frame, about the object's centre of mass;
 ``contact_force``/``contact_torque`` are what the simulated contacts (hand and table) exert on the

@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 
 from hoic.errors import ConfigError
+from hoic.evaluate.report import METRICS as REPORT_ROWS
+from hoic.evaluate.report import MISSING
 from hoic.experiments.ablation import Columns, evaluate_jobs, finite, read_cached
 from hoic.io_utils import write_text_atomic
 from hoic.policy.bundled_policies import object_policy
@@ -146,6 +148,11 @@ def sha256_of(paths: list[Path]) -> str:
     return digest.hexdigest()
 
 
+def _policy_sha256(policy: Path) -> str:
+    """The SHA-256 of an exported policy's two files."""
+    return sha256_of([policy.with_suffix(".json"), policy.with_suffix(".safetensors")])
+
+
 def _check_objects(objects: tuple[str, ...]) -> None:
     from hoic.paths import known_object_names
 
@@ -159,9 +166,7 @@ def _check_objects(objects: tuple[str, ...]) -> None:
 
 
 def _lower_is_better(key: str) -> bool:
-    from hoic.evaluate.report import METRICS as ROWS
-
-    return not any(m.key == key and m.higher_is_better for m in ROWS)
+    return not any(m.key == key and m.higher_is_better for m in REPORT_ROWS)
 
 
 def spread(per_sequence: Mapping[str, Columns]) -> dict[str, Any]:
@@ -202,8 +207,6 @@ def spread(per_sequence: Mapping[str, Columns]) -> dict[str, Any]:
 
 
 def _cell(entry: Mapping[str, Any], column: str, key: str, decimals: int) -> str:
-    from hoic.evaluate.report import MISSING
-
     if column == "paper":
         value = entry["paper"].get(key, math.nan)
         return f"{value:.{decimals}f}" if math.isfinite(value) else MISSING
@@ -217,15 +220,13 @@ def _cell(entry: Mapping[str, Any], column: str, key: str, decimals: int) -> str
 
 
 def _object_table(entry: Mapping[str, Any]) -> str:
-    from hoic.evaluate.report import METRICS as ROWS
-
     columns = [c for c in COLUMNS if c in entry["columns"] or (c == "paper" and entry["paper"])]
     lines = ["| metric | " + " | ".join(columns) + " |", "|:---|" + "---:|" * len(columns)]
-    for row in ROWS:
+    for row in REPORT_ROWS:
         if row.key not in METRICS:
             continue
         cells = [_cell(entry, column, row.key, row.decimals) for column in columns]
-        if all(cell == "—" for cell in cells):
+        if all(cell == MISSING for cell in cells):
             continue
         lines.append(f"| {row.heading} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -278,7 +279,7 @@ def _evaluations(
     results: dict[str, dict[str, Columns]] = {name: {} for name in inputs}
     missing: list[tuple[str, Path, Path, dict[str, Any]]] = []
     for name, (policy, paths) in inputs.items():
-        policy_sha = sha256_of([policy.with_suffix(".json"), policy.with_suffix(".safetensors")])
+        policy_sha = _policy_sha256(policy)
         for path in paths:
             key = {
                 "policy_sha256": policy_sha,
@@ -344,13 +345,12 @@ def run_table2(
     for name, (policy, _) in inputs.items():
         meta = json.loads(policy.with_suffix(".json").read_text(encoding="utf-8"))
         training = meta.get("training", {})
-        policy_sha = sha256_of([policy.with_suffix(".json"), policy.with_suffix(".safetensors")])
         objects[name] = {
             **spread(evaluated[name]),
             "sequences": [{"name": s, "columns": c} for s, c in evaluated[name].items()],
             "policy": {
                 "source": "bundled" if policy_folder is None else f"{policy_folder.name}/{name}",
-                "sha256": policy_sha,
+                "sha256": _policy_sha256(policy),
                 "samples": training.get("samples"),
                 "iterations": training.get("iterations"),
                 "commit": training.get("git_commit"),
