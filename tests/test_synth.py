@@ -213,3 +213,45 @@ def test_ground_truth_passes_its_own_physics_audit() -> None:
         assert targets.shape == (truth.num_frames, C.NUM_HAND_DOFS)
         # the root follows its targets closely (3000 N/m): within 2 cm even in a shake
         assert np.abs(targets[:, :3] - truth.hand_root_pos).max() < 0.02, name
+
+
+def test_the_worlds_friction_lies_inside_the_audits_contact_model() -> None:
+    """Every force and torsion that the ground truth's elliptic condim-4 cone allows (μ up to
+    the drawn range's top, the torsional coefficient) is explained exactly by the Phys. ratio's
+    contact patch; the former range (μ up to 1.3) and MuJoCo's default torsion (5 mm) are not."""
+    from hoic.physics.contacts import Contacts
+    from hoic.physics.qp import DualSolver
+    from hoic.physics.surface_contact import PHYS_RATIO_CONTACT, TargetWrench
+
+    config = SynthConfig()
+    ids = np.zeros(1, dtype=np.int64)
+    contact = Contacts(
+        pos_w=np.zeros((1, 3)),
+        normal_w=np.array([[0.0, 0.0, 1.0]]),
+        tangent1_w=np.array([[1.0, 0.0, 0.0]]),
+        tangent2_w=np.array([[0.0, 1.0, 0.0]]),
+        dist=np.zeros(1),
+        hand_geom=ids,
+        object_geom=ids,
+        v_rel_w=np.zeros((1, 3)),
+    )
+    directions = np.random.default_rng(0).normal(size=(200, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    solver = DualSolver()
+
+    def largest_residual(mu: float, torsion: float) -> float:
+        """Over points of the cone's surface at a normal force of 1 N (N + N·m)."""
+        largest = 0.0
+        for u in directions:
+            force = np.array([mu * u[0], mu * u[1], 1.0])
+            torque = np.array([0.0, 0.0, torsion * u[2]])  # about the contact point
+            target = TargetWrench(force, torque, np.zeros(3), 1.0)
+            result = solver.solve(contact, target, PHYS_RATIO_CONTACT)
+            residual = np.linalg.norm(result.residual_force_w)
+            largest = max(largest, residual + np.linalg.norm(result.residual_torque_w))
+        return largest
+
+    mu = config.perturbation.friction[1]
+    assert largest_residual(mu, config.model.torsional_friction) < 1e-9
+    assert largest_residual(1.3, config.model.torsional_friction) > 0.1
+    assert largest_residual(mu, 0.005) > 1e-3

@@ -47,8 +47,9 @@ class GroundTruthModel:
     high `impratio`, which hold static friction at no extra cost per step (the no-slip solver
     does as well at 1.5–2.5× the cost). Finger pads are soft: their contacts also resist
     twisting (torsional friction, condim 4), without which a pinched bottle pivots out of the
-    grip about the line through two contacts; its coefficient is what the Phys. ratio's contact
-    patch (points ±2.5 mm along the tangents) can explain together with the sliding friction.
+    grip about the line through two contacts; its coefficient stays below what the Phys.
+    ratio's contact patch (points ±2.5 mm along the tangents) can explain together with the
+    sliding friction.
 
     Attributes:
         slide_gains: Root translation (N/m, N·s/m, N).
@@ -58,10 +59,10 @@ class GroundTruthModel:
             cones (-).
         condim: Contact dimensionality of hand and object geoms (4: sliding and torsional
             friction).
-        torsional_friction: Torsional friction coefficient of hand and object geoms (m): at
-            most the patch offset of the audit's contact model (2.5 mm), with which an
-            elliptic cone of μ ≤ 0.707 lies inside the audit's 5-point patch of μ = 1
-            pyramids (MuJoCo's default, 5 mm, does not).
+        torsional_friction: Torsional friction coefficient of hand and object geoms (m).
+            With μ = 0.7 the elliptic condim-4 cone lies inside the audit's patch (five points
+            ±2.5 mm apart, μ = 1 pyramids) up to 1.79 mm (measured with the audit's own
+            solver); MuJoCo's default, 5 mm, is far beyond.
     """
 
     slide_gains: PDGains = field(default_factory=lambda: PDGains(3000.0, 120.0, 200.0))
@@ -69,7 +70,7 @@ class GroundTruthModel:
     finger_gains: PDGains = field(default_factory=lambda: PDGains(2.0, 0.08, 1.5))
     impratio: float = 10.0
     condim: int = 4
-    torsional_friction: float = 0.0025
+    torsional_friction: float = 0.0015
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,12 @@ _MIN_HAND_CONTACT_GAP = 3
 """Frames in a row without any hand–object contact that count as a drop."""
 
 
+def _stored_joints(joints: FloatArray) -> FloatArray:
+    """Finger angles (T, 20) clipped to their ranges, as a sequence file holds them: MuJoCo's
+    soft joint limits let a squeezing finger pass its range by ~0.01 rad."""
+    return np.clip(joints, _JOINT_LOW, _JOINT_HIGH)
+
+
 @dataclass(frozen=True)
 class _Checkpoint:
     """The simulation, the servo targets, the recording's length and its count of implausible
@@ -100,8 +106,11 @@ class _Recording:
             del values[frames:]
 
     def motion(self, start: int) -> Motion:
-        """The recorded poses from frame `start` on."""
-        return Motion(*(np.array(values[start:]) for values in self._poses()))
+        """The recorded poses from frame `start` on, as the sequence will store them."""
+        root_pos, root_quat, joints, obj_pos, obj_quat = (
+            np.array(values[start:]) for values in self._poses()
+        )
+        return Motion(root_pos, root_quat, _stored_joints(joints), obj_pos, obj_quat)
 
     @property
     def frames(self) -> int:
@@ -308,8 +317,7 @@ def _sequence(
         object=scene.object.name,
         hand_root_pos=np.array(recording.root_pos),
         hand_root_quat=np.array(recording.root_quat),
-        # MuJoCo's soft joint limits let a squeezing finger pass its range by ~0.01 rad.
-        hand_joints=np.clip(np.array(recording.joints), _JOINT_LOW, _JOINT_HIGH),
+        hand_joints=_stored_joints(np.array(recording.joints)),
         obj_pos=np.array(recording.obj_pos),
         obj_quat=np.array(recording.obj_quat),
         camera_K=scene.camera_K,
