@@ -38,8 +38,10 @@ from hoic.rotations import (
 )
 
 
-def gt_reference(object_name: str = "box", frames: int = 60, index: int = 0) -> Sequence:
-    """A kinematic reference made from a bundled sequence's ground truth."""
+def gt_reference(
+    object_name: str = "box", frames: int = 60, index: int = 0, start: int = 0
+) -> Sequence:
+    """A kinematic reference made from a bundled sequence's ground truth (frames from `start`)."""
     seq = load_sequence(bundled_sequences(object_name)[index])
     seq = dataclasses.replace(
         seq,
@@ -48,7 +50,7 @@ def gt_reference(object_name: str = "box", frames: int = 60, index: int = 0) -> 
         valid=None,
         meta={**seq.meta, "hand_scale": seq.gt_hand_scale},
     )
-    return seq.slice_frames(0, frames)
+    return seq.slice_frames(start, start + frames)
 
 
 @pytest.fixture(scope="module")
@@ -145,10 +147,13 @@ def test_observation_matches_its_layout(box_env: HOImitationEnv) -> None:
 
 
 def test_zero_residual_follows_the_ground_truth_hand() -> None:
-    """Bound: hand points within 1 cm (mean) and palm within 1 cm over 15 steps (0.5 s), on a
-    slow start (the second box sequence tilts at under 2 cm/s; the authors' servos trail a moving
-    target by kd/kp = 0.1 s, 4 cm at the first sequence's 0.4 m/s)."""
-    env = HOImitationEnv("box", [gt_reference(index=1)])
+    """Bound: hand points within 1 cm (mean) and palm within 1 cm over 15 steps (0.5 s), where
+    the palm moves slower than 2 cm/s (the authors' servos trail a moving target by
+    kd/kp = 0.1 s: 4 cm at the 0.4 m/s with which the first box sequence starts)."""
+    truth = gt_reference(frames=1801)
+    speed = np.linalg.norm(np.diff(truth.hand_root_pos, axis=0), axis=1) * truth.fps
+    start = next(t for t in range(len(speed) - 16) if speed[t : t + 16].max() < 0.02)
+    env = HOImitationEnv("box", [gt_reference(frames=60, start=start)])
     env.reset(options={"sequence": 0, "frame": 0})
     for _ in range(15):
         *_, terminated, truncated, info = env.step(np.zeros(32))
