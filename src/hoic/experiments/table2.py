@@ -36,7 +36,7 @@ import numpy as np
 from hoic.errors import ConfigError
 from hoic.evaluate.report import METRICS as REPORT_ROWS
 from hoic.evaluate.report import MISSING
-from hoic.experiments.ablation import Columns, evaluate_jobs, finite, read_cached
+from hoic.experiments.ablation import Columns, evaluate_jobs, finite, mean_columns, read_cached
 from hoic.io_utils import write_text_atomic
 from hoic.policy.bundled_policies import object_policy
 
@@ -181,25 +181,23 @@ def spread(per_sequence: Mapping[str, Columns]) -> dict[str, Any]:
         ``{COLUMN: {METRIC: ...}}``; worst is the highest value of a metric where lower is
         better (``resets`` among them) and the lowest of the others.
     """
-    first = next(iter(per_sequence.values()))
-    out: dict[str, Any] = {"columns": {}, "std": {}, "worst": {}, "worst_sequence": {}}
-    for column, metrics in first.items():
-        for part in out.values():
-            part[column] = {}
+    out: dict[str, Any] = {"columns": mean_columns(per_sequence)}
+    out.update(std={}, worst={}, worst_sequence={})
+    for column, metrics in out["columns"].items():
+        for part in ("std", "worst", "worst_sequence"):
+            out[part][column] = {}
         for key in metrics:
             named = [
                 (name, s[column][key])
                 for name, s in per_sequence.items()
                 if math.isfinite(s[column][key])
             ]
-            values = np.array([v for _, v in named])
             if not named:
-                out["columns"][column][key] = out["std"][column][key] = math.nan
-                out["worst"][column][key], out["worst_sequence"][column][key] = math.nan, None
+                out["std"][column][key] = out["worst"][column][key] = math.nan
+                out["worst_sequence"][column][key] = None
                 continue
-            pick = np.argmax if _lower_is_better(key) else np.argmin
-            worst = int(pick(values))
-            out["columns"][column][key] = float(values.mean())
+            values = np.array([v for _, v in named])
+            worst = int((np.argmax if _lower_is_better(key) else np.argmin)(values))
             out["std"][column][key] = float(values.std(ddof=1)) if len(values) > 1 else 0.0
             out["worst"][column][key] = named[worst][1]
             out["worst_sequence"][column][key] = named[worst][0]
