@@ -430,6 +430,9 @@ def test_compiled_step_matches_the_physics_and_reward_modules(box_env: HOImitati
         assert info["residual_force"] == pytest.approx(result.residual_force_norm, abs=1e-9)
         assert info["residual_torque"] == pytest.approx(result.residual_torque_norm, abs=1e-9)
         errors = np.array([info[name] for name in ERROR_NAMES])
+        relative, angle = _object_in_palm(box_env, info["frame"])
+        assert info["object_in_hand_position"] == pytest.approx(relative, abs=1e-12)
+        assert info["object_in_hand_rotation"] == pytest.approx(angle, abs=1e-6)
         terms = reward_terms(errors, info["r_phys"], box_env.reward_config)
         assert terms == pytest.approx({k: info[k] for k in terms}, abs=1e-12)
         assert info["termination"] == check_termination(errors, box_env.config.termination)
@@ -442,6 +445,73 @@ def test_compiled_step_matches_the_physics_and_reward_modules(box_env: HOImitati
         if terminated or truncated:
             break
     assert checked > 0
+
+
+def _object_in_palm(env: HOImitationEnv, frame: int) -> tuple[float, float]:
+    """The distance (m) and angle (rad) between the object's pose in the palm frame and the
+    reference's, in numpy."""
+    data, index, ref = env.scene.data, env.scene.index, env.references[0]
+    palm, body = index.palm_body, index.object_body
+    rot_p = data.xmat[palm].reshape(3, 3)
+    sim_pos = rot_p.T @ (data.xpos[body] - data.xpos[palm])
+    ref_pos = ref.root_rot[frame].T @ (ref.obj_pos[frame] - ref.root_pos[frame])
+    sim_rot = rot_p.T @ data.xmat[body].reshape(3, 3)
+    ref_rot = ref.root_rot[frame].T @ ref.obj_rot[frame]
+    cos = np.clip((np.trace(sim_rot.T @ ref_rot) - 1.0) / 2.0, -1.0, 1.0)
+    return float(np.linalg.norm(sim_pos - ref_pos)), float(np.arccos(cos))
+
+
+def test_object_in_hand_term_rewards_the_grasp_not_the_palm(box_ref: Sequence) -> None:
+    """Moving hand and object together off the reference leaves the object-in-hand error at
+    zero while the object position error grows; w_orel puts it into r_object."""
+    env = HOImitationEnv("box", [box_ref])
+    ref = env.references[0]
+    shift = np.zeros((ref.num_frames, 1, 3))
+    shift[1:, 0, 0] = 0.01  # frames from 1 on: palm, hand points and object 1 cm along x
+    _reference_with(
+        env,
+        points=ref.points + shift,
+        root_pos=ref.root_pos + shift[:, 0],
+        obj_pos=ref.obj_pos + shift[:, 0],
+    )
+    env.reset(options={"sequence": 0, "frame": 0})
+    *_, info = env.step(np.zeros(32))
+    assert info["object_position"] > 0.005
+    assert info["object_in_hand_position"] < 0.5 * info["object_position"]
+    errors = np.array([info[name] for name in ERROR_NAMES])
+    plain = reward_terms(errors, info["r_phys"], RewardConfig())
+    with_grasp = reward_terms(errors, info["r_phys"], RewardConfig(w_orel=1.0))
+    assert plain["r_object"] == pytest.approx(
+        (0.6 * plain["r_opose"] + 0.1 * plain["r_ovel"]) / 0.7
+    )
+    assert with_grasp["r_orel"] == pytest.approx(plain["r_orel"])
+    assert with_grasp["r_object"] > plain["r_object"]  # the grasp is kept: the term is high
+
+
+def test_termination_tightens_in_training_only(box_ref: Sequence) -> None:
+    curriculum = Curriculum(termination_end=10, termination_factor=0.25)
+    env = HOImitationEnv("box", [box_ref], EnvConfig(curriculum=curriculum))
+    ref = env.references[0]
+    obj_pos = ref.obj_pos.copy()
+    obj_pos[1:] += np.array([0.065, 0.0, 0.0])  # 6.5 cm off: inside 10 cm, outside 5 cm
+    _reference_with(env, obj_pos=obj_pos)
+    outcomes = {}
+    for iteration, training in ((0, True), (5, True), (10, True), (10, False)):
+        env.set_curriculum_iteration(iteration, training=training)
+        env.reset(options={"sequence": 0, "frame": 0})
+        *_, terminated, _, info = env.step(np.zeros(32))
+        outcomes[(iteration, training)] = info["termination"] if terminated else None
+    # thresholds 10, 5 and 2.5 cm in training; refinement keeps the base 10 cm
+    assert outcomes == {
+        (0, True): None,
+        (5, True): "object_position",
+        (10, True): "object_position",
+        (10, False): None,
+    }
+    half = curriculum.termination_config(EnvConfig().termination, 5)
+    assert half.object_position == pytest.approx(0.05) and half.object_rotation == 0.5
+    with pytest.raises(ConfigError, match="termination_factor"):
+        Curriculum(termination_factor=0.0)
 
 
 def _simulated_forces(scene) -> tuple[np.ndarray, np.ndarray]:

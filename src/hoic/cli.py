@@ -269,11 +269,30 @@ def _experiment_table2(args: argparse.Namespace) -> None:
     from hoic.experiments.table2 import Table2Config, run_table2, table2_markdown
 
     config = Table2Config(
-        objects=tuple(args.objects.split(",")), iou_scale=args.iou_scale, workers=args.workers
+        objects=tuple(args.objects.split(",")),
+        iou_scale=args.iou_scale,
+        workers=args.workers,
+        split=args.split,
     )
     results = run_table2(config, args.out, policies=args.policies, data=args.data)
     print(table2_markdown(results["objects"]))
     print(f"wrote {args.out / 'table2.md'}, {args.out / 'results.json'}")
+
+
+def _experiment_ceiling(args: argparse.Namespace) -> None:
+    from hoic.experiments.ceiling import CANDIDATES, MODES, CeilingConfig, run_ceiling
+
+    config = CeilingConfig(
+        objects=tuple(args.objects.split(",")),
+        split=args.split,
+        seconds=args.seconds,
+        candidates=tuple(args.candidates.split(",")) if args.candidates else tuple(CANDIDATES),
+        modes=tuple(args.modes.split(",")) if args.modes else tuple(MODES),
+        workers=args.workers,
+    )
+    run_ceiling(config, args.out, args.data)
+    print((args.out / "ceiling.md").read_text(encoding="utf-8"))
+    print(f"wrote {args.out / 'ceiling.md'}, {args.out / 'results.json'}")
 
 
 def _add_generation_options(parser: argparse.ArgumentParser) -> None:
@@ -506,6 +525,11 @@ def _build_parser() -> argparse.ArgumentParser:
         "sequences (default: the bundled test set)",
     )
     table2.add_argument(
+        "--split",
+        default="test",
+        help="the split of a benchmark folder (default test; val to tune)",
+    )
+    table2.add_argument(
         "--iou-scale", type=float, default=0.5, help="IoU mask resolution relative to the camera"
     )
     table2.add_argument(
@@ -513,6 +537,27 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     table2.add_argument(
         "--out", type=Path, default=Path("runs/table2"), help="output folder (runs/table2)"
+    )
+
+    ceiling = add(
+        experiment_commands,
+        "ceiling",
+        _experiment_ceiling,
+        "oracle tracking of the ground truth in each candidate physics of the refinement",
+    )
+    ceiling.add_argument(
+        "--data", required=True, type=Path, help="benchmark folder (hoic data benchmark --out)"
+    )
+    ceiling.add_argument("--split", default="val", help="benchmark split (default val)")
+    ceiling.add_argument(
+        "--objects", default="box,bottle,banana", help="comma-separated objects (default all 3)"
+    )
+    ceiling.add_argument("--seconds", type=float, help="only the first SECONDS of each sequence")
+    ceiling.add_argument("--candidates", help="comma-separated candidates (default: all)")
+    ceiling.add_argument("--modes", help="comma-separated oracles: pd, replay (default both)")
+    ceiling.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ceiling.add_argument(
+        "--out", type=Path, default=Path("runs/ceiling"), help="output folder (runs/ceiling)"
     )
 
     demo = add(

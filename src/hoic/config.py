@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 
 
@@ -101,6 +102,19 @@ class CameraConfig:
     position: tuple[float, float, float] = (0.0, -0.55, 0.72)
 
 
+class FrictionCone(enum.Enum):
+    """MuJoCo's friction cone (`opt.cone`).
+
+    Attributes:
+        PYRAMIDAL: Each contact's cone is approximated by 2·(condim − 1) edges (the authors').
+        ELLIPTIC: The exact cone; its constraint forces are the contact-frame components, and
+            with a high `SceneConfig.impratio` static friction holds without creeping.
+    """
+
+    PYRAMIDAL = "pyramidal"
+    ELLIPTIC = "elliptic"
+
+
 @dataclass(frozen=True)
 class SceneConfig:
     """A hand, one object, a table and the tracker camera.
@@ -113,6 +127,10 @@ class SceneConfig:
         workspace: Centre of the workspace, where the object starts (m).
         camera: The tracker camera.
         solver_iterations: Maximum constraint-solver iterations per step.
+        cone: MuJoCo's friction cone.
+        impratio: MuJoCo's ratio of frictional to normal constraint impedance
+            (`opt.impratio`, -); values above 1 make friction stiffer than the normal
+            direction, which elliptic cones need to hold static friction.
     """
 
     timestep: float = 1.0 / 450.0
@@ -122,6 +140,8 @@ class SceneConfig:
     workspace: tuple[float, float, float] = (0.0, 0.0, 0.7)
     camera: CameraConfig = field(default_factory=CameraConfig)
     solver_iterations: int = 50
+    cone: FrictionCone = FrictionCone.PYRAMIDAL
+    impratio: float = 1.0
 
 
 @dataclass(frozen=True)

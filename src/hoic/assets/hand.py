@@ -87,7 +87,6 @@ def _set_options(spec: mujoco.MjSpec, timestep: float, solver_iterations: int) -
     spec.option.timestep = timestep
     # implicitfast integrates the actuators' damping implicitly: stable with light fingers.
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
     spec.option.iterations = solver_iterations
     spec.compiler.degree = False

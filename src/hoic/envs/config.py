@@ -106,6 +106,10 @@ class RewardConfig:
         w_opos: Weight of the object position term (authors' form).
         w_orot: Weight of the object rotation term (authors' form).
         w_phys: Weight of the physics term inside r_object (authors' form).
+        k_orel_pos: Object position in the palm frame, per m (hoic's term, both forms).
+        k_orel_rot: Object rotation in the palm frame, per rad.
+        w_orel: Weight of the object-in-hand term in r_object (0: the paper's and the
+            authors' reward).
     """
 
     form: RewardForm = RewardForm.PAPER
@@ -127,6 +131,9 @@ class RewardConfig:
     w_opos: float = 0.2
     w_orot: float = 0.4
     w_phys: float = 0.5
+    k_orel_pos: float = 100.0
+    k_orel_rot: float = 3.0
+    w_orel: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.form, RewardForm):
@@ -153,6 +160,14 @@ class Curriculum:
     `compensation_end` and stays there (no decay while `compensation_end` ≤
     `compensation_start`, the default). It works with either physics model.
 
+    The termination schedule tightens the early-termination thresholds of training: each is
+    multiplied by termination_factor^(min(i, termination_end) / termination_end), from 1 at
+    i = 0 to `termination_factor` at `termination_end` (off while `termination_end` is 0, the
+    default). A loose start lets the first policies see whole episodes; a tight end stops
+    episodes that drift, so that late training is spent near the reference. Refinement keeps
+    the base thresholds (`EnvConfig.termination`): there a termination puts the motion back on
+    the input, and the policy should only be stopped when it has lost it.
+
     The trainer drives it with `HOImitationEnv.set_curriculum_iteration(i)`.
 
     Attributes:
@@ -167,6 +182,9 @@ class Curriculum:
         compensation_start: Iteration at which the compensation starts to decay.
         compensation_end: Iteration at which it reaches the floor.
         compensation_floor: Final factor on the compensation scales (0–1; 0 removes it).
+        termination_end: Iteration at which the termination thresholds reach
+            `termination_factor` (0: no termination schedule).
+        termination_factor: Final factor on every termination threshold (0–1].
     """
 
     horizon: int = 3000
@@ -180,10 +198,20 @@ class Curriculum:
     compensation_start: int = 0
     compensation_end: int = 0
     compensation_floor: float = 1.0
+    termination_end: int = 0
+    termination_factor: float = 1.0
 
     def __post_init__(self) -> None:
         _require(self.horizon >= 0, "Curriculum", "horizon", self.horizon, "use ≥ 0")
-        for name in ("compensation_start", "compensation_end"):
+        factor = self.termination_factor
+        _require(
+            math.isfinite(factor) and 0.0 < factor <= 1.0,
+            "Curriculum",
+            "termination_factor",
+            factor,
+            "use a factor in (0, 1]",
+        )
+        for name in ("compensation_start", "compensation_end", "termination_end"):
             value = getattr(self, name)
             _require(value >= 0, "Curriculum", name, value, "use an iteration ≥ 0")
         floor = self.compensation_floor
@@ -202,6 +230,14 @@ class Curriculum:
             return 1.0
         progress = min(1.0, (iteration - start) / (end - start))
         return 1.0 + progress * (self.compensation_floor - 1.0)
+
+    def termination_config(self, base: TerminationConfig, iteration: int) -> TerminationConfig:
+        """Returns `base` with its thresholds scaled for training iteration `iteration`."""
+        if self.termination_end <= 0:
+            return base
+        progress = min(1.0, max(0, iteration) / self.termination_end)
+        factor = self.termination_factor**progress
+        return replace(base, **{name: getattr(base, name) * factor for name in _THRESHOLDS})
 
     def reward_config(self, base: RewardConfig, iteration: int) -> RewardConfig:
         """Returns `base` with the scheduled values of iteration `iteration` (≥ 0)."""
@@ -238,6 +274,15 @@ class TerminationConfig:
     object_position: float = 0.1
     object_rotation: float = 1.0
     enabled: bool = True
+
+
+_THRESHOLDS = (
+    "palm_position",
+    "palm_rotation",
+    "hand_points",
+    "object_position",
+    "object_rotation",
+)
 
 
 @dataclass(frozen=True)

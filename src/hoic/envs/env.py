@@ -287,19 +287,25 @@ class HOImitationEnv(gym.Env):
 
     # ------------------------------------------------------------------ curriculum
 
-    def set_curriculum_iteration(self, iteration: int) -> RewardConfig:
-        """Applies the curriculum (`EnvConfig.curriculum`: reward constants and the compensation
-        wrench's scale) at training iteration `iteration` (≥ 0) and returns the reward
-        constants now in force.
+    def set_curriculum_iteration(self, iteration: int, *, training: bool = True) -> RewardConfig:
+        """Applies the curriculum (`EnvConfig.curriculum`: reward constants, the compensation
+        wrench's scale and, in training, the termination thresholds) at training iteration
+        `iteration` (≥ 0) and returns the reward constants now in force.
 
         The trainer calls it at the start of every update, on every env (e.g.
         ``vector_env.call("set_curriculum_iteration", i)``); until the first call the base
-        `EnvConfig.reward` applies.
+        `EnvConfig.reward` applies. Refinement passes ``training=False``: the termination then
+        keeps its base thresholds (`EnvConfig.termination`).
         """
-        curriculum = self.config.curriculum
-        self.reward_config = curriculum.reward_config(self.config.reward, iteration)
+        config = self.config
+        curriculum = config.curriculum
+        self.reward_config = curriculum.reward_config(config.reward, iteration)
         self._compensation_factor = curriculum.compensation_factor(iteration)
         self._wrench_scale = self._compensation_factor * self._full_wrench_scale
+        termination = config.termination
+        if training:
+            termination = curriculum.termination_config(termination, iteration)
+        self._termination = pack_termination(termination)
         return self.reward_config
 
     @property

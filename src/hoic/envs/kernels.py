@@ -32,7 +32,7 @@ NUM_POINTS = 21
 """Hand points: 16 body origins (palm first) and 5 fingertip sites."""
 NUM_BODIES = 16
 NUM_FINGERS = 20
-NUM_ERRORS = 9
+NUM_ERRORS = 11
 """Entries of the error vector (see `ERROR_NAMES`)."""
 ERROR_NAMES = (
     "finger_angle",
@@ -44,8 +44,12 @@ ERROR_NAMES = (
     "object_position",
     "object_rotation",
     "object_velocity",
+    "object_in_hand_position",
+    "object_in_hand_rotation",
 )
-"""Units: rad (mean abs), m (mean), m, rad (mean), rad, mean abs (m/s, rad/s), m, rad, mean abs."""
+"""Units: rad (mean abs), m (mean), m, rad (mean), rad, mean abs (m/s, rad/s), m, rad, mean abs,
+m, rad. The last two compare the object's pose in the palm frame with the reference's: how the
+object sits in the grasp, whatever the palm's own error."""
 
 RECORD_NAMES = (
     *ERROR_NAMES,
@@ -259,9 +263,12 @@ def tracking_errors(
     ref_obj_quat: np.ndarray,
     ref_obj_vel: np.ndarray,
     ref_obj_omega: np.ndarray,
+    ref_root_pos: np.ndarray,
+    ref_root_rot: np.ndarray,
+    ref_obj_rot: np.ndarray,
     f: int,
 ) -> None:  # pragma: no cover
-    """Writes the errors against reference frame f (order: `ERROR_NAMES`) into `out` (9,)."""
+    """Writes the errors against reference frame f (order: `ERROR_NAMES`) into `out` (11,)."""
     s = 0.0
     for j in range(NUM_FINGERS):
         s += abs(qpos[6 + j] - ref_qpos[f, 6 + j])
@@ -304,6 +311,29 @@ def tracking_errors(
         w = ro[r, 0] * obj_qvel[3] + ro[r, 1] * obj_qvel[4] + ro[r, 2] * obj_qvel[5]
         s += abs(w - ref_obj_omega[f, r])
     out[8] = s / 6.0
+    # the object in the palm frame: R_pᵀ (p_o − p_p) and R_pᵀ R_o, simulated and reference
+    rp = xmat[bodies[0]].reshape(3, 3)
+    pp = xpos[bodies[0]]
+    rr = ref_root_rot[f]
+    ro_ref = ref_obj_rot[f]
+    d = 0.0
+    trace = 0.0
+    for r in range(3):
+        sim = 0.0
+        ref = 0.0
+        for m in range(3):
+            sim += rp[m, r] * (po[m] - pp[m])
+            ref += rr[m, r] * (ref_obj_pos[f, m] - ref_root_pos[f, m])
+        d += (sim - ref) * (sim - ref)
+        for c in range(3):  # trace of (R_pᵀ R_o)ᵀ (R̃_pᵀ R̃_o)
+            a = 0.0
+            b = 0.0
+            for m in range(3):
+                a += rp[m, r] * ro[m, c]
+                b += rr[m, r] * ro_ref[m, c]
+            trace += a * b
+    out[9] = math.sqrt(d)
+    out[10] = math.acos(min(1.0, max(-1.0, 0.5 * (trace - 1.0))))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -613,6 +643,9 @@ def post_step(
         ref_obj_quat,
         ref_obj_vel,
         ref_obj_omega,
+        ref_root_pos,
+        ref_root_rot,
+        ref_obj_rot,
         t,
     )
     r_phys = 1.0 if physics_mode == PHYSICS_OFF else physics_value(score, reward_params)

@@ -10,12 +10,15 @@ reference frame the step moved to:
 - r_opos = exp(−k_opos ‖p_o − p̃_o‖), r_orot = exp(−k_orot angle(R_o, R̃_o)),
   r_opose = r_opos · r_orot (Eq. 11's pose term);
 - r_ovel = exp(−k_ovel · mean |(v_o, ω_o) − (ṽ_o, ω̃_o)|), both world frame (Eq. 11);
+- r_orel = exp(−k_orel_pos ‖Δp_rel‖ − k_orel_rot angle(R_rel, R̃_rel)), the object's pose in the
+  palm frame against the reference's (hoic's: how the object sits in the grasp);
 - r_phys = exp(−k_phys (‖f_res‖ + w_torque ‖τ_res‖)) (Eq. 16), 0 for a non-finite residual.
 
 r_hand = Σ w r / Σ w over the four hand terms (Eq. 6). `RewardForm.PAPER`: r_object =
-(w_opose r_opose + w_ovel r_ovel) / (w_opose + w_ovel) and r = r_hand · r_object · r_phys.
-`RewardForm.AUTHORS`: r_object = (w_opos r_opos + w_orot r_orot + w_ovel r_ovel + w_phys r_phys)
-/ Σ w and r = r_hand · r_object. Either way r ∈ [0, 1].
+(w_opose r_opose + w_ovel r_ovel + w_orel r_orel) / (w_opose + w_ovel + w_orel) and
+r = r_hand · r_object · r_phys. `RewardForm.AUTHORS`: r_object = (w_opos r_opos + w_orot r_orot
++ w_ovel r_ovel + w_phys r_phys + w_orel r_orel) / Σ w and r = r_hand · r_object. Either way
+r ∈ [0, 1]; w_orel = 0 (the default) is the paper's and the authors' reward.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ REWARD_TERMS = (
     "r_orot",
     "r_opose",
     "r_ovel",
+    "r_orel",
     "r_object",
     "r_phys",
     "reward",
@@ -65,12 +69,16 @@ _PACKED = (
     "w_opos",
     "w_orot",
     "w_phys",
+    "k_orel_pos",
+    "k_orel_rot",
+    "w_orel",
 )
 """The `RewardConfig` fields in `pack_reward`'s order (then the form: 0 paper, 1 authors)."""
+_FORM = len(_PACKED)
 
 
 def pack_reward(config: RewardConfig) -> FloatArray:
-    """Returns the constants of `config` as the vector (19,) that `reward_values` reads."""
+    """Returns the constants of `config` as the vector (22,) that `reward_values` reads."""
     form = 0.0 if config.form is RewardForm.PAPER else 1.0
     return np.array([getattr(config, name) for name in _PACKED] + [form])
 
@@ -85,11 +93,11 @@ def physics_value(score: float, params: FloatArray) -> float:  # pragma: no cove
 def reward_values(
     errors: FloatArray, r_phys: float, params: FloatArray, out: FloatArray, at: int
 ) -> None:  # pragma: no cover
-    """Writes the terms (`REWARD_TERMS` order) into ``out[at:at + 12]``; all 0 when the total
+    """Writes the terms (`REWARD_TERMS` order) into ``out[at:at + 13]``; all 0 when the total
     is not finite (a NaN error: the least reward).
 
     Args:
-        errors: The tracking errors (9,), `kernels.ERROR_NAMES` order.
+        errors: The tracking errors (11,), `kernels.ERROR_NAMES` order.
         r_phys: The physics term in [0, 1].
         params: `pack_reward`'s vector.
         out: The destination.
@@ -103,17 +111,18 @@ def reward_values(
     r_opos = math.exp(-p[4] * errors[6])
     r_orot = math.exp(-p[5] * errors[7])
     r_ovel = math.exp(-p[6] * errors[8])
+    r_orel = math.exp(-p[18] * errors[9] - p[19] * errors[10])
     r_opose = r_opos * r_orot
     r_hand = (p[9] * r_pose + p[10] * r_joint + p[11] * r_orient + p[12] * r_vel) / (
         p[9] + p[10] + p[11] + p[12]
     )
-    if p[18] == 0.0:
-        r_object = (p[13] * r_opose + p[14] * r_ovel) / (p[13] + p[14])
+    if p[_FORM] == 0.0:
+        r_object = (p[13] * r_opose + p[14] * r_ovel + p[20] * r_orel) / (p[13] + p[14] + p[20])
         total = r_hand * r_object * r_phys
     else:
-        r_object = (p[15] * r_opos + p[16] * r_orot + p[14] * r_ovel + p[17] * r_phys) / (
-            p[15] + p[16] + p[14] + p[17]
-        )
+        r_object = (
+            p[15] * r_opos + p[16] * r_orot + p[14] * r_ovel + p[17] * r_phys + p[20] * r_orel
+        ) / (p[15] + p[16] + p[14] + p[17] + p[20])
         total = r_hand * r_object
     values = (
         r_pose,
@@ -125,12 +134,13 @@ def reward_values(
         r_orot,
         r_opose,
         r_ovel,
+        r_orel,
         r_object,
         r_phys,
         total,
     )
     finite = math.isfinite(total)
-    for i in range(12):
+    for i in range(13):
         out[at + i] = values[i] if finite else 0.0
 
 
@@ -138,7 +148,7 @@ def reward_terms(errors: FloatArray, r_phys: float, config: RewardConfig) -> dic
     """Returns every reward term and the total under `config.form` (keys: `REWARD_TERMS`).
 
     Args:
-        errors: The tracking errors (9,), `kernels.ERROR_NAMES` order.
+        errors: The tracking errors (11,), `kernels.ERROR_NAMES` order.
         r_phys: The physics term in [0, 1].
         config: Kernels, weights and form.
     """

@@ -29,7 +29,7 @@ from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -43,6 +43,8 @@ if TYPE_CHECKING:
     from hoic.evaluate.runner import EvaluationConfig
 
 logger = logging.getLogger(__name__)
+
+ConfigT = TypeVar("ConfigT")
 
 Progress = list[dict[str, float]]
 """The rows of a run's ``progress.csv`` (one per iteration; NaN where a cell is empty)."""
@@ -154,8 +156,9 @@ class Ablation:
             )
 
 
-def with_switches(config: TrainConfig, switches: Mapping[str, Any]) -> TrainConfig:
-    """`config` with each dotted field path of `switches` set to its value.
+def with_switches(config: ConfigT, switches: Mapping[str, Any]) -> ConfigT:
+    """`config` (a `TrainConfig`, or any frozen config) with each dotted field path of
+    `switches` set to its value.
 
     Raises:
         ConfigError: A path names no field.
@@ -171,7 +174,7 @@ def _set(config: Any, path: str, names: list[str], value: Any) -> Any:
     if name not in {f.name for f in fields}:
         raise ConfigError(
             f"switch {path!r}: {name!r} is not a field of {type(config).__name__}; fix: give a "
-            "dotted path of TrainConfig fields, e.g. env.physics.model"
+            "dotted path of config fields, e.g. env.physics.model in a TrainConfig"
         )
     inner = value if len(names) == 1 else _set(getattr(config, name), path, names[1:], value)
     return replace(config, **{name: inner})

@@ -98,11 +98,14 @@ class Table2Config:
         iou_scale: Size of the IoU masks relative to the camera image (0–1).
         workers: Worker processes, each evaluating one test sequence at a time (sequences of
             all objects share them).
+        split: The split of a benchmark folder to evaluate: ``test`` for the reported table,
+            ``val`` while choosing settings.
     """
 
     objects: tuple[str, ...] = OBJECTS
     iou_scale: float = 0.5
     workers: int = 2
+    split: str = "test"
 
     def __post_init__(self) -> None:
         if not self.objects or len(set(self.objects)) != len(self.objects):
@@ -114,10 +117,10 @@ class Table2Config:
             raise ConfigError(f"iou_scale = {self.iou_scale}; fix: use a scale in (0, 1]")
 
 
-def sequences_of(object_name: str, folder: Path | None) -> list[Path]:
-    """The test sequences of an object: those of a benchmark's test split
-    (``folder/OBJECT/test/OBJECT_*.npz``, as `hoic data benchmark` writes them), else
-    ``folder/OBJECT_*.npz``, or the bundled ones when `folder` is None.
+def sequences_of(object_name: str, folder: Path | None, split: str = "test") -> list[Path]:
+    """The sequences of an object: those of a benchmark's split
+    (``folder/OBJECT/SPLIT/OBJECT_*.npz``, as `hoic data benchmark` writes them), else
+    ``folder/OBJECT_*.npz``, or the bundled test set when `folder` is None.
 
     Raises:
         ConfigError: `folder` holds none of the object's.
@@ -127,13 +130,13 @@ def sequences_of(object_name: str, folder: Path | None) -> list[Path]:
         from hoic.data.bundled import bundled_sequences
 
         return bundled_sequences(object_name)
-    split = folder / object_name / "test"
-    paths = sorted((split if split.is_dir() else folder).glob(f"{object_name}_*.npz"))
+    split_folder = folder / object_name / split
+    paths = sorted((split_folder if split_folder.is_dir() else folder).glob(f"{object_name}_*.npz"))
     if not paths:
         raise ConfigError(
-            f"data = {str(folder)!r} holds no {object_name}_*.npz, nor {object_name}/test/; "
+            f"data = {str(folder)!r} holds no {object_name}_*.npz, nor {object_name}/{split}/; "
             f"fix: pass a benchmark folder (hoic data benchmark --out DIR) or a folder of "
-            f"{object_name} test sequences"
+            f"{object_name} sequences with ground truth"
         )
     return paths
 
@@ -334,7 +337,7 @@ def run_table2(
     policy_folder = None if policies is None else Path(policies)
     data_folder = None if data is None else Path(data)
     inputs = {
-        name: (object_policy(name, policy_folder), sequences_of(name, data_folder))
+        name: (object_policy(name, policy_folder), sequences_of(name, data_folder, config.split))
         for name in config.objects
     }
     out = Path(out)

@@ -100,7 +100,7 @@ class ControlLoop:
     ) -> None:
         self.env = HOImitationEnv(object_name, (), env_config, model=model, hand_scale=hand_scale)
         if curriculum_iteration is not None:
-            self.env.set_curriculum_iteration(curriculum_iteration)
+            self.env.set_curriculum_iteration(curriculum_iteration, training=False)
         self.actor = actor
         self._zero_action = np.zeros(self.env.action_space.shape, dtype=np.float32)
         self._observation: NDArray[np.float32] | None = None

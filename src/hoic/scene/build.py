@@ -19,7 +19,7 @@ from hoic.assets.hand import (
     set_contact_parameters,
 )
 from hoic.assets.objects import ObjectAsset
-from hoic.config import CameraConfig, SceneConfig
+from hoic.config import CameraConfig, FrictionCone, SceneConfig
 from hoic.rotations import quat_from_axis_angle
 from hoic.scene.index import SceneIndex
 from hoic.scene.state import HandObjectState, set_state
@@ -36,6 +36,10 @@ COLLISION_GROUP = 3
 # MuJoCo cameras look along their −z with +y up; the tracker looks along world +y, image up = +z.
 _CAMERA_QUAT = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0)
 _MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
+_CONES = {
+    FrictionCone.PYRAMIDAL: mujoco.mjtCone.mjCONE_PYRAMIDAL,
+    FrictionCone.ELLIPTIC: mujoco.mjtCone.mjCONE_ELLIPTIC,
+}
 
 
 @dataclass
@@ -189,6 +193,8 @@ def _add_camera_and_lights(spec: mujoco.MjSpec, config: SceneConfig) -> None:
 def _build_spec(asset: ObjectAsset, config: SceneConfig) -> mujoco.MjSpec:
     spec = build_hand_spec(config.hand, config.timestep, config.solver_iterations)
     spec.modelname = f"hoic_{asset.name}"
+    spec.option.cone = _CONES[config.cone]
+    spec.option.impratio = config.impratio
     _add_object(spec, asset, config)
     _add_table(spec, config)
     _add_camera_and_lights(spec, config)

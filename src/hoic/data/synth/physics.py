@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from hoic.config import ContactConfig, HandConfig, SceneConfig
+from hoic.config import ContactConfig, FrictionCone, HandConfig, SceneConfig
 from hoic.data.synth.config import GroundTruthModel, PhysicsPerturbation
 from hoic.scene import Scene, build_scene
 
@@ -62,7 +62,9 @@ def ground_truth_scene_config(physics: GroundTruthPhysics, model: GroundTruthMod
         finger_gains=model.finger_gains,
         contact=contact,
     )
-    return SceneConfig(hand=hand, object_contact=contact)
+    return SceneConfig(
+        hand=hand, object_contact=contact, cone=FrictionCone.ELLIPTIC, impratio=model.impratio
+    )
 
 
 def build_ground_truth_scene(
@@ -84,6 +86,4 @@ def build_ground_truth_scene(
     scene.model.body_mass[body] *= physics.object_mass_scale
     scene.model.body_inertia[body] *= physics.object_mass_scale
     mujoco.mj_setConst(scene.model, scene.data)  # derived quantities follow the new mass
-    scene.model.opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    scene.model.opt.impratio = model.impratio
     return scene
