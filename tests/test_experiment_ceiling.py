@@ -1,6 +1,7 @@
 """`hoic experiment ceiling` on short ground-truth sequences: the benchmark world's servos and
 contacts replaying its own targets follow the truth far closer than the authors' servos on the
-true poses; the report's layout, the cache, and the errors for bad input."""
+true poses, and the grip prior holds what the poses alone drop; the report's layout, the cache,
+and the errors for bad input."""
 
 from __future__ import annotations
 
@@ -73,3 +74,15 @@ def test_replay_needs_servo_targets_and_unknown_names_are_refused():
         CeilingConfig(candidates=("authors", "stiffest"))
     with pytest.raises(ConfigError, match=r"CeilingConfig\.seconds"):
         CeilingConfig(seconds=0.0)
+
+
+def test_the_grip_prior_holds_what_the_poses_alone_drop():
+    """PD tracking of the true poses of the first 10 s of the bundled box sequence in the
+    refinement's physics drops the box again and again (measured: 168 resets a minute); with
+    the grip prior pressing the fingers the truth puts on the box, it holds (0)."""
+    sequence = load_sequence(bundled_sequences("box")[0]).slice_frames(0, 301)
+    poses = track_ground_truth(sequence, candidate_config("gt_world_mu07"), "pd")
+    grip = track_ground_truth(sequence, candidate_config("gt_world_mu07_grip10"), "pd")
+    assert poses["resets_per_min"] >= 30.0
+    assert grip["resets_per_min"] <= 0.1 * poses["resets_per_min"]
+    assert grip["obj_pos_err_mm"] < poses["obj_pos_err_mm"]

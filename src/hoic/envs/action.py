@@ -1,5 +1,6 @@
 """The action: 26 PD targets as residuals around the reference at the current frame (or, with
-`ActionConfig.lead_targets`, at the next frame plus the damping lead), and (unless
+`ActionConfig.lead_targets`, at the next frame plus the damping lead; with `ActionConfig.grip`,
+plus the grip prior's press-in for the fingers the reference puts on the object), and (unless
 switched off) a compensation force and torque in the world frame, applied at the object's centre
 of mass (MuJoCo's `xfrc_applied`) during every substep.
 

@@ -57,6 +57,10 @@ class ActionConfig:
             residual tracks the reference. PD tracking of the first 10 s of the bundled box
             sequence trails the input's palm by 6.5 mm (mean) without the lead and 2.3 mm
             with it (docs/env.md). Off reproduces the authors' targets.
+        grip: The grip prior (rad): each finger the reference puts on the object gets this
+            much of its press-in joint direction added to its PD targets
+            (`hoic.envs.grip`), so that a zero residual squeezes where the input shows
+            contact. 0 is the authors' targets.
     """
 
     root_position_scale: float = 0.1
@@ -67,9 +71,11 @@ class ActionConfig:
     torque_scale: float = 0.125
     weight_units: bool = False
     lead_targets: bool = False
+    grip: float = 0.0
 
     def __post_init__(self) -> None:
         for name in (
+            "grip",
             "root_position_scale",
             "root_rotation_scale",
             "finger_range_factor",
@@ -301,6 +307,10 @@ class EnvConfig:
             ablation switch (surface, point, none).
         scene: The scene; its timestep and hand scale are replaced by the env.
         observation_bound: Observations are clipped to ± this (finite float32 always).
+        push_out_start: Where an episode starts (or refinement puts the motion back on the
+            input), first move the fingers that the reference sinks into the object out of it
+            (`hoic.envs.grip.GripProbe.push_out`); off starts on the reference pose as it is,
+            as the authors did.
     """
 
     policy_frequency: float = 30.0
@@ -313,6 +323,7 @@ class EnvConfig:
     physics: SurfaceContactConfig = field(default_factory=SurfaceContactConfig)
     scene: SceneConfig = field(default_factory=SceneConfig)
     observation_bound: float = 1e4
+    push_out_start: bool = False
 
     def __post_init__(self) -> None:
         _require(

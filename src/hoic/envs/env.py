@@ -18,6 +18,7 @@ from hoic.data.sequence import Sequence
 from hoic.envs import kernels
 from hoic.envs.action import action_size, lead_gains, pd_scales, wrench_scales
 from hoic.envs.config import EnvConfig, RewardConfig
+from hoic.envs.grip import GripProbe
 from hoic.envs.observation import observation_size
 from hoic.envs.reference import Reference, build_reference
 from hoic.envs.reward import pack_reward, physics_value, reward_values
@@ -201,6 +202,7 @@ class HOImitationEnv(gym.Env):
         self._obj = int(index.object_body)
         self._obj_qvel = slice(int(index.object_dofs[0]), int(index.object_dofs[0]) + 6)
         self._roles = geom_roles(self.scene)
+        self._push_out = GripProbe(model, index) if config.push_out_start else None
         self._solver = DualSolver()
         self._qp_params = self._solver.params(config.physics)
         self._qp_wrench = np.zeros(6)
@@ -416,8 +418,10 @@ class HOImitationEnv(gym.Env):
         data.qpos[index.object_qpos[3:]] = ref.obj_quat[s]
         data.qvel[:26] = ref.hand_qvel[s]
         data.qvel[self._obj_qvel] = ref.obj_qvel[s]
-        data.ctrl[:26] = ref.hand_qpos[s]
         mujoco.mj_kinematics(model, data)  # poses for the observation; mj_step does the rest
+        if self._push_out is not None:
+            self._push_out.push_out(data, index.finger_qpos)
+        data.ctrl[:26] = data.qpos[:26]
         body = self._obj
         self._velocity_state[:3], self._velocity_state[3:] = kernels.object_com_velocity(
             data.qvel[self._obj_qvel], data.xmat[body], data.xpos[body], data.xipos[body]
@@ -562,9 +566,11 @@ class HOImitationEnv(gym.Env):
             a,
             ref.hand_qpos,
             ref.hand_qvel,
+            ref.grip_direction,
             self._t,
             self._target_offset,
             self._lead,
+            self.config.action.grip,
             self._pd_scale,
             self._wrench_scale,
             self._ctrl,

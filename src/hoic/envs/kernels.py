@@ -399,9 +399,11 @@ def apply_action(
     action: np.ndarray,
     ref_qpos: np.ndarray,
     ref_qvel: np.ndarray,
+    ref_grip: np.ndarray,
     t: int,
     target_offset: int,
     lead: np.ndarray,
+    grip: float,
     pd_scale: np.ndarray,
     wrench_scale: np.ndarray,
     ctrl: np.ndarray,
@@ -409,14 +411,16 @@ def apply_action(
     wrench: np.ndarray,
 ) -> None:  # pragma: no cover
     """Writes the PD targets into ``ctrl[:26]``: reference frame f = t + `target_offset` (the
-    last frame at most) plus `lead` · its velocity plus the clipped residuals; and, when the
-    action has 32 entries, the compensation wrench into `wrench` and `xfrc_row` (the object's
-    row of ``data.xfrc_applied``)."""
+    last frame at most) plus `lead` · its velocity plus `grip` · its grip direction (fingers)
+    plus the clipped residuals; and, when the action has 32 entries, the compensation wrench
+    into `wrench` and `xfrc_row` (the object's row of ``data.xfrc_applied``)."""
     n = pd_scale.shape[0]
     f = min(t + target_offset, ref_qpos.shape[0] - 1)
     for j in range(n):
         residual = pd_scale[j] * min(max(action[j], -1.0), 1.0)
         ctrl[j] = ref_qpos[f, j] + lead[j] * ref_qvel[f, j] + residual
+        if j >= 6:
+            ctrl[j] += grip * ref_grip[f, j - 6]
     if action.shape[0] > n:
         for j in range(6):
             value = wrench_scale[j] * min(max(action[n + j], -1.0), 1.0)

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hoic.assets.hand import root_hinge_angles
+from hoic.envs.grip import GripProbe
 from hoic.errors import SequenceError
 from hoic.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
 
@@ -48,6 +49,9 @@ class Reference:
         obj_omega: Object angular velocity (T, 3), rad/s, world frame.
         obj_qvel: The free-joint velocity (T, 6) in MuJoCo's convention: linear (world, m/s),
             angular (object body frame, rad/s).
+        grip_direction: Per finger on the object, the unit joint direction that presses it in,
+            weighted by how close it is (T, 20), `constants.HAND_JOINTS` order
+            (`hoic.envs.grip`).
     """
 
     fps: float
@@ -63,6 +67,7 @@ class Reference:
     obj_vel: FloatArray
     obj_omega: FloatArray
     obj_qvel: FloatArray
+    grip_direction: FloatArray
 
     @property
     def num_frames(self) -> int:
@@ -115,7 +120,9 @@ class ReferenceBuilder:
             "obj_vel": (3,),
             "obj_omega": (3,),
             "obj_qvel": (6,),
+            "grip_direction": (len(index.finger_qpos),),
         }
+        self._grip = GripProbe(scene.model, index)
         self._allocate(max(int(capacity), 2))
 
     @property
@@ -160,6 +167,7 @@ class ReferenceBuilder:
         a["root_rot"][t] = data.xmat[bodies[0]].reshape(3, 3)
         a["obj_quat"][t] = data.xquat[index.object_body]
         a["obj_rot"][t] = data.xmat[index.object_body].reshape(3, 3)
+        self._grip.directions(data, a["grip_direction"][t])
         self._num = t + 1
 
     def _velocities(self, t: int) -> None:

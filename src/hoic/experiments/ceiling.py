@@ -113,6 +113,13 @@ CANDIDATES: dict[str, Candidate] = {
     "gt_world_300hz": Candidate(
         "gt_world at 300 Hz (10 substeps)", {**GROUND_TRUTH_WORLD, **LEAD, "substeps": 10}
     ),
+    **{
+        f"gt_world_mu07_grip{round(100 * grip):02d}": Candidate(
+            f"gt_world_mu07 with the grip prior: fingers on the object pressed in by {grip} rad",
+            {**GROUND_TRUTH_WORLD, **_contacts(4, 0.7), **LEAD, "action.grip": grip},
+        )
+        for grip in (0.05, 0.1, 0.15, 0.3)
+    },
     "stiff": Candidate(
         "gt_world with stiffer wrist (100 / 5) and fingers (10 / 0.2)",
         {

@@ -49,7 +49,8 @@ class RefinedFrame:
             table) at the step's last substep, same frame and units (6,).
         num_contacts: Hand–object contacts.
         reset: The simulation lost the input here and was put back on it (the pose is then
-            the input's).
+            the input's, as the simulation restarts from it: with `EnvConfig.push_out_start`,
+            its sunk fingers pushed out).
     """
 
     index: int
@@ -116,7 +117,7 @@ class ControlLoop:
         """Puts the simulation on the reference's first frame and returns that frame."""
         self._observation, _ = self.env.follow(reference, 0)
         self._frame = 0
-        return self._frame_out(reset=False, num_contacts=0)
+        return self._frame_out(0)
 
     def advance(self, reference: Reference) -> RefinedFrame:
         """Runs one policy step towards the next frame of `reference` (the reference `start`
@@ -140,35 +141,34 @@ class ControlLoop:
         self._observation = observation
         num_contacts = int(info.get("num_contacts", 0))
         if not terminated:
-            return self._frame_out(reset=False, num_contacts=num_contacts)
+            return self._frame_out(num_contacts)
         self.resets += 1  # back onto the input (the last frame has nothing left to follow)
-        out = RefinedFrame(
-            index=frame,
-            state=reference_state(reference, frame),
-            compensation=self.env.compensation_wrench,
-            residual=self.env.residual_wrench,
-            contact=self.env.contact_wrench,
-            num_contacts=num_contacts,
-            reset=True,
-        )
-        if frame <= reference.num_frames - 2:
-            self._observation, _ = self.env.follow(reference, frame)
-        return out
-
-    def _frame_out(self, reset: bool, num_contacts: int) -> RefinedFrame:
         env = self.env
-        state = read_state(env.scene)
+        wrenches = env.compensation_wrench, env.residual_wrench, env.contact_wrench
+        if frame <= reference.num_frames - 2:
+            self._observation, _ = env.follow(reference, frame)
+            state = self._clipped_state()  # the input's pose as the simulation starts from it
+        else:
+            state = reference_state(reference, frame)
+        return RefinedFrame(frame, state, *wrenches, num_contacts=num_contacts, reset=True)
+
+    def _clipped_state(self) -> HandObjectState:
+        state = read_state(self.env.scene)
         # MuJoCo's soft joint limits let a squeezing finger pass its range by ~0.01 rad; the
         # output, offline or streamed, stays within the ranges that a sequence file allows.
         joints = np.clip(state.hand_joints, JOINT_LOWER, JOINT_UPPER)
+        return replace(state, hand_joints=joints)
+
+    def _frame_out(self, num_contacts: int) -> RefinedFrame:
+        env = self.env
         return RefinedFrame(
             index=self._frame,
-            state=replace(state, hand_joints=joints),
+            state=self._clipped_state(),
             compensation=env.compensation_wrench,
             residual=env.residual_wrench,
             contact=env.contact_wrench,
             num_contacts=num_contacts,
-            reset=reset,
+            reset=False,
         )
 
 
