@@ -8,9 +8,9 @@ finger, `grip_directions` finds its segment nearest to the object at a reference
 that segment is within `GRIP_FULL` of the object (or inside it), the finger's direction is the
 unit joint-space vector Jᵀn/‖Jᵀn‖ (n: the direction into the object at the nearest point, J: the
 point's Jacobian over the finger's 4 joints) that moves the point into the object fastest; its
-weight falls linearly to 0 at `GRIP_NONE`. `ActionConfig.grip` scales it into the PD targets. The same gradient moves
-fingers that a tracker sank into the object back out (`GripProbe.push_out`), where an episode
-starts (`EnvConfig.push_out_start`).
+weight falls linearly to 0 at `GRIP_NONE`. `ActionConfig.grip` scales it into the PD targets.
+The same gradient moves fingers that a tracker sank into the object back out
+(`GripProbe.push_out`), where an episode starts (`EnvConfig.push_out_start`).
 """
 
 from __future__ import annotations
