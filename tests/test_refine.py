@@ -67,6 +67,48 @@ def test_streaming_equals_offline(policy: Policy, clip: Sequence, lookahead: int
     assert np.abs(offline.hand_joints[1:] - clip.hand_joints[1:]).max() > 1e-3
 
 
+def test_streaming_with_input_smoothing_equals_offline(policy: Policy, clip: Sequence) -> None:
+    """A smoothing window of 9 frames: the stream waits 4 frames more and still gives the
+    offline refinement bit for bit (its reference is the whole input smoothed at once)."""
+    config = dataclasses.replace(
+        policy.env_config,
+        smoothing_window=9,
+        action=dataclasses.replace(policy.env_config.action, grip=0.1),
+        push_out_start=True,
+    )
+    smoothed = dataclasses.replace(policy, env_config=config)
+    offline = refine_sequence(smoothed, clip).sequence
+    frames, emitted_at = _stream(smoothed, clip, None)
+    assert emitted_at == list(range(5 + 4, FRAMES))
+    for name in _POSE:
+        streamed = np.array([getattr(f.state, name) for f in frames])
+        np.testing.assert_array_equal(streamed, getattr(offline, name), err_msg=name)
+    plain = refine_sequence(policy, clip).sequence
+    assert np.abs(plain.hand_root_pos - offline.hand_root_pos).max() > 1e-4  # it did smooth
+    with pytest.raises(ConfigError, match="lookahead >= 9"):
+        StreamingRefiner(smoothed, "box", lookahead=8)
+
+
+def test_reference_builder_smooths_like_the_whole_input_at_once(clip: Sequence) -> None:
+    scene = build_scene("box")
+    offline = build_reference(scene, clip, smoothing_window=9)
+    builder = ReferenceBuilder(scene, clip.fps, capacity=4, smoothing_window=9)
+    for t in range(clip.num_frames):
+        builder.append(*(getattr(clip, name)[t] for name in _POSE))
+        if t in (3, 20):  # a reference read mid-stream changes nothing of the final one
+            builder.reference()
+    streamed = builder.reference()
+    for field in dataclasses.fields(offline):
+        if field.name != "fps":
+            np.testing.assert_array_equal(
+                getattr(streamed, field.name), getattr(offline, field.name), err_msg=field.name
+            )
+    # smoothing takes out the tracker's jitter: the palm's frame-to-frame acceleration falls
+    raw = build_reference(scene, clip)
+    jerk = [np.abs(np.diff(r.root_pos, 2, axis=0)).mean() for r in (raw, offline)]
+    assert jerk[1] < 0.5 * jerk[0]
+
+
 def test_refined_output_file(policy: Policy, clip: Sequence, tmp_path: Path) -> None:
     refined = refine_sequence(policy, clip)
     out = refined.sequence

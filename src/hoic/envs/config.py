@@ -311,6 +311,11 @@ class EnvConfig:
             input), first move the fingers that the reference sinks into the object out of it
             (`hoic.envs.grip.GripProbe.push_out`); off starts on the reference pose as it is,
             as the authors did.
+        smoothing_window: The reference is the input smoothed by a Savitzky–Golay filter over
+            this many frames (odd; 1: the input as it is, the authors'), centred on each frame:
+            the look-ahead takes out the tracker's jitter (`hoic.envs.reference`). A stream
+            then waits `smoothing_window` // 2 more frames.
+        smoothing_order: The filter's polynomial degree (< `smoothing_window`).
     """
 
     policy_frequency: float = 30.0
@@ -324,6 +329,8 @@ class EnvConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     observation_bound: float = 1e4
     push_out_start: bool = False
+    smoothing_window: int = 1
+    smoothing_order: int = 2
 
     def __post_init__(self) -> None:
         _require(
@@ -337,6 +344,21 @@ class EnvConfig:
         _require(
             self.future_frames >= 1, "EnvConfig", "future_frames", self.future_frames, "use ≥ 1"
         )
+        window, order = self.smoothing_window, self.smoothing_order
+        _require(
+            window >= 1 and window % 2 == 1,
+            "EnvConfig",
+            "smoothing_window",
+            window,
+            "use an odd number of frames (1: no smoothing)",
+        )
+        _require(
+            order >= 0 and (window == 1 or order < window),
+            "EnvConfig",
+            "smoothing_order",
+            order,
+            f"use a degree below smoothing_window = {window}",
+        )
         _require(
             self.observation_bound > 0,
             "EnvConfig",
@@ -349,6 +371,11 @@ class EnvConfig:
     def contact_model(self) -> ContactModel:
         """The contact ablation switch (`physics.model`)."""
         return self.physics.model
+
+    @property
+    def smoothing_delay(self) -> int:
+        """Frames after which a reference frame's smoothed pose is final (0 without smoothing)."""
+        return self.smoothing_window // 2
 
     @property
     def timestep(self) -> float:

@@ -16,7 +16,9 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hoic import constants as C
 from hoic.assets.hand import root_hinge_angles
+from hoic.data.smoothing import smooth_rotations, smooth_values
 from hoic.envs.grip import GripProbe
 from hoic.errors import SequenceError
 from hoic.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
@@ -26,6 +28,10 @@ if TYPE_CHECKING:
     from hoic.scene.build import Scene
 
 FloatArray = NDArray[np.float64]
+
+_JOINT_LOW, _JOINT_HIGH = np.array([C.HAND_JOINT_RANGES[name] for name in C.HAND_JOINTS]).T
+_RAW = ("root_pos", "root_quat", "joints", "obj_pos", "obj_quat")
+"""The input's pose fields of one frame, as `ReferenceBuilder.append` takes them."""
 
 
 @dataclass(frozen=True)
@@ -91,20 +97,38 @@ class ReferenceBuilder:
     fps/2, as `hoic.physics.audit.world_angular_velocity`. Root yaw and roll stay continuous: each
     frame's hinge angles are taken nearest to the previous frame's.
 
+    With a smoothing window W > 1, the reference is the input smoothed by a Savitzky–Golay
+    filter over W frames (`hoic.data.smoothing`; finger angles clipped to their ranges): the
+    look-ahead that a refinement has anyway takes out the tracker's jitter, which stiff servos
+    would otherwise reproduce. A frame's pose is then final once W // 2 frames follow it, and
+    the frames before that are recomputed as frames arrive; the result equals the whole input
+    smoothed at once.
+
     Args:
         scene: A scene of the sequence's object and hand scale (its model is not modified).
         fps: The frame rate (Hz).
         capacity: Frames to allocate for at first (grows as needed).
+        smoothing_window: W, odd (1: the input as it is).
+        smoothing_order: Degree of the fitted polynomial (< W).
     """
 
-    def __init__(self, scene: Scene, fps: float, capacity: int = 64) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        fps: float,
+        capacity: int = 64,
+        smoothing_window: int = 1,
+        smoothing_order: int = 2,
+    ) -> None:
         self.fps = float(fps)
+        self._window, self._order = int(smoothing_window), int(smoothing_order)
         self._model, self._index = scene.model, scene.index
         self._data = mujoco.MjData(scene.model)
         index = scene.index
         self._bodies = np.concatenate([[index.palm_body], index.hand_bodies[1:]])
         self._num = 0
         self._final = 0  # frames whose velocities no later frame changes
+        self._posed = 0  # frames whose smoothed pose no later frame changes
         self._arrays: dict[str, FloatArray] = {}
         num_points = len(self._bodies) + len(index.fingertip_sites)
         self._shapes = {
@@ -122,6 +146,8 @@ class ReferenceBuilder:
             "obj_qvel": (6,),
             "grip_direction": (len(index.finger_qpos),),
         }
+        self._raw_shapes = dict(zip(_RAW, ((3,), (4,), (20,), (3,), (4,)), strict=True))
+        self._raw: dict[str, FloatArray] = {}
         self._grip = GripProbe(scene.model, index)
         self._allocate(max(int(capacity), 2))
 
@@ -131,11 +157,12 @@ class ReferenceBuilder:
         return self._num
 
     def _allocate(self, capacity: int) -> None:
-        for name, shape in self._shapes.items():
-            grown = np.zeros((capacity, *shape))
-            if name in self._arrays:
-                grown[: self._num] = self._arrays[name][: self._num]
-            self._arrays[name] = grown
+        for arrays, shapes in ((self._arrays, self._shapes), (self._raw, self._raw_shapes)):
+            for name, shape in shapes.items():
+                grown = np.zeros((capacity, *shape))
+                if name in arrays:
+                    grown[: self._num] = arrays[name][: self._num]
+                arrays[name] = grown
 
     def append(
         self,
@@ -146,9 +173,43 @@ class ReferenceBuilder:
         obj_quat: ArrayLike,
     ) -> None:
         """Adds the next frame (the sequence format's pose fields of one frame)."""
-        a, t = self._arrays, self._num
-        if t == a["hand_qpos"].shape[0]:
+        t = self._num
+        if t == self._arrays["hand_qpos"].shape[0]:
             self._allocate(2 * t)
+        raw = self._raw
+        for name, value in zip(
+            _RAW, (hand_root_pos, hand_root_quat, hand_joints, obj_pos, obj_quat), strict=True
+        ):
+            raw[name][t] = value
+        self._num = n = t + 1
+        window = self._window
+        if window == 1:
+            self._pose(t, *(raw[name][t] for name in _RAW))
+            return
+        frames = np.arange(self._posed, n)  # the frames whose smoothed pose changes
+        smooth = {
+            name: (smooth_rotations if name.endswith("quat") else smooth_values)(
+                raw[name][:n], window, self._order, frames
+            )
+            for name in _RAW
+        }
+        smooth["joints"] = np.clip(smooth["joints"], _JOINT_LOW, _JOINT_HIGH)
+        for k, frame in enumerate(frames):
+            self._pose(int(frame), *(smooth[name][k] for name in _RAW))
+        self._final = min(self._final, max(0, self._posed - 1))  # their neighbours moved
+        self._posed = max(0, n - window // 2) if n >= window else 0
+
+    def _pose(
+        self,
+        t: int,
+        hand_root_pos: ArrayLike,
+        hand_root_quat: ArrayLike,
+        hand_joints: ArrayLike,
+        obj_pos: ArrayLike,
+        obj_quat: ArrayLike,
+    ) -> None:
+        """Sets frame t's pose and its kinematics."""
+        a = self._arrays
         previous = a["hand_qpos"][t - 1, 3:6] if t else None
         hinges = root_hinge_angles(np.asarray(hand_root_quat)[None], reference=previous)[0]
         a["hand_qpos"][t, :3] = hand_root_pos
@@ -168,7 +229,6 @@ class ReferenceBuilder:
         a["obj_quat"][t] = data.xquat[index.object_body]
         a["obj_rot"][t] = data.xmat[index.object_body].reshape(3, 3)
         self._grip.directions(data, a["grip_direction"][t])
-        self._num = t + 1
 
     def _velocities(self, t: int) -> None:
         """(Re)computes frame t's velocities from the frames present."""
@@ -217,12 +277,17 @@ class ReferenceBuilder:
         return Reference(fps=self.fps, **views)
 
 
-def build_reference(scene: Scene, sequence: Sequence) -> Reference:
+def build_reference(
+    scene: Scene, sequence: Sequence, smoothing_window: int = 1, smoothing_order: int = 2
+) -> Reference:
     """Computes the reference arrays of a sequence on a scene's model (which it does not modify).
 
     Args:
         scene: A scene built with the sequence's hand scale.
         sequence: A kinematic sequence of at least 2 frames.
+        smoothing_window: Savitzky–Golay window over the input (frames, odd; 1: none), as
+            `ReferenceBuilder` (the whole sequence is smoothed at once, with the same result).
+        smoothing_order: Its polynomial degree.
 
     Raises:
         SequenceError: The sequence has fewer than 2 frames.
@@ -230,13 +295,22 @@ def build_reference(scene: Scene, sequence: Sequence) -> Reference:
     num = sequence.num_frames
     if num < 2:
         raise SequenceError("frames", f"{num} frame(s)", "use a sequence of at least 2 frames")
+    poses = [
+        sequence.hand_root_pos,
+        sequence.hand_root_quat,
+        sequence.hand_joints,
+        sequence.obj_pos,
+        sequence.obj_quat,
+    ]
+    if smoothing_window > 1:
+        poses = [
+            (smooth_rotations if name.endswith("quat") else smooth_values)(
+                pose, smoothing_window, smoothing_order
+            )
+            for name, pose in zip(_RAW, poses, strict=True)
+        ]
+        poses[2] = np.clip(poses[2], _JOINT_LOW, _JOINT_HIGH)
     builder = ReferenceBuilder(scene, sequence.fps, capacity=num)
     for t in range(num):
-        builder.append(
-            sequence.hand_root_pos[t],
-            sequence.hand_root_quat[t],
-            sequence.hand_joints[t],
-            sequence.obj_pos[t],
-            sequence.obj_quat[t],
-        )
+        builder.append(*(pose[t] for pose in poses))
     return builder.reference()

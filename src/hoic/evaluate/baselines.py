@@ -61,22 +61,18 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from hoic import constants as C
 from hoic.assets.hand import root_hinge_angles
 from hoic.config import HandConfig, SceneConfig
 from hoic.data.sequence import POSE_FIELDS, Sequence
+from hoic.data.smoothing import smooth_rotations, smooth_values
 from hoic.data.tracker.config import JOINT_LOWER, JOINT_UPPER
 from hoic.data.validate import validate_sequence
 from hoic.errors import ConfigError
 from hoic.physics.penetration import object_sdf
 from hoic.rotations import (
-    quat_conjugate,
-    quat_from_rotvec,
-    quat_multiply,
     quat_to_matrix,
-    quat_to_rotvec,
 )
 from hoic.scene import Scene, build_scene
 
@@ -207,9 +203,9 @@ def smooth_and_push_out(sequence: Sequence, config: SmoothingConfig | None = Non
 def smooth_poses(sequence: Sequence, config: SmoothingConfig) -> dict[str, FloatArray]:
     """Returns the smoothed pose fields (`hoic.data.sequence.POSE_FIELDS` keys, same shapes).
 
-    Positions and finger angles by `savgol_filter`, orientations by `smooth_rotations`; finger
-    angles are clipped to the joint ranges. A sequence too short for any odd window of more than
-    ``order`` frames is returned unchanged.
+    Positions and finger angles by `hoic.data.smoothing.smooth_values`, orientations by
+    `hoic.data.smoothing.smooth_rotations`; finger angles are clipped to the joint ranges. A
+    sequence too short for any odd window of more than ``order`` frames is returned unchanged.
     """
     num = sequence.num_frames
     window = min(config.window, num if num % 2 else num - 1)
@@ -218,43 +214,11 @@ def smooth_poses(sequence: Sequence, config: SmoothingConfig) -> dict[str, Float
         logger.info("%d frames: too short for order %d, not smoothed", num, config.order)
         return poses
     for name in ("hand_root_pos", "hand_joints", "obj_pos"):
-        poses[name] = savgol_filter(poses[name], window, config.order, axis=0, mode="interp")
+        poses[name] = smooth_values(poses[name], window, config.order)
     for name in ("hand_root_quat", "obj_quat"):
         poses[name] = smooth_rotations(poses[name], window, config.order)
     poses["hand_joints"] = np.clip(poses["hand_joints"], JOINT_LOWER, JOINT_UPPER)
     return poses
-
-
-def smooth_rotations(quats: FloatArray, window: int, order: int) -> FloatArray:
-    """Savitzky–Golay smoothing of orientations in each frame's tangent space.
-
-    q'_t = q_t ⊗ exp(Σ_k c_k log(q_t⁻¹ q_{s+k})), with s the start of frame t's window (centred,
-    shifted inwards at the ends) and c the Savitzky–Golay weights that evaluate the fitted
-    polynomial at t. Exact for a rotation at constant angular velocity about a fixed axis.
-
-    Args:
-        quats: Orientations (T, 4), wxyz, unit; T ≥ `window`.
-        window: Window length (frames, odd, > `order`).
-        order: Polynomial degree.
-
-    Returns:
-        Unit quaternions (T, 4) with the sign of the input's.
-    """
-    num = quats.shape[0]
-    frames = np.arange(num)
-    starts = np.clip(frames - window // 2, 0, num - window)
-    positions = frames - starts
-    inverse = quat_conjugate(quats)
-    out = np.empty_like(quats)
-    for pos in np.unique(positions):
-        chosen = frames[positions == pos]
-        weights = savgol_coeffs(window, order, pos=int(pos), use="dot")
-        delta = np.zeros((chosen.size, 3))
-        for k, weight in enumerate(weights):
-            relative = quat_multiply(inverse[chosen], quats[starts[chosen] + k])
-            delta += weight * quat_to_rotvec(relative)
-        out[chosen] = quat_multiply(quats[chosen], quat_from_rotvec(delta))
-    return out
 
 
 def push_out_fingertips(

@@ -106,7 +106,10 @@ def assemble_output(
 def run_loop(loop: ControlLoop, sequence: Sequence, progress: bool = False) -> list[RefinedFrame]:
     """Runs a control loop over every frame of a sequence (the full reference from the start:
     the loop reads no frame beyond its look-ahead, so this equals streaming)."""
-    reference = build_reference(loop.scene, sequence)  # frame by frame, as a stream builds it
+    config = loop.env.config
+    reference = build_reference(
+        loop.scene, sequence, config.smoothing_window, config.smoothing_order
+    )  # as a stream builds it
     frames = [loop.start(reference)]
     for _ in tqdm(range(1, sequence.num_frames), disable=not progress, unit="frame"):
         frames.append(loop.advance(reference))

@@ -19,8 +19,9 @@ class StreamingRefiner:
     Args:
         policy: The policy (`hoic.policy.Policy.load`).
         object_name: The tracked object; must be the policy's.
-        lookahead: N ≥ the policy's future frames (default) and ≥ 2 (the first frame's velocity
-            is a one-sided difference over three frames).
+        lookahead: N ≥ the policy's future frames and ≥ 2 (the first frame's velocity is a
+            one-sided difference over three frames), plus the frames its input smoothing waits
+            for (`EnvConfig.smoothing_delay`); that least value by default.
         hand_scale: The size of the tracked hand (`Sequence.hand_scale`).
 
     Raises:
@@ -39,12 +40,15 @@ class StreamingRefiner:
                 f"object {object_name!r}: the policy was trained for {policy.object_name!r}; "
                 "use a policy of the tracked object"
             )
-        future = policy.env_config.future_frames
-        self.lookahead = max(future, 2) if lookahead is None else int(lookahead)
-        if self.lookahead < max(future, 2):
+        config = policy.env_config
+        future, delay = config.future_frames, config.smoothing_delay
+        least = max(future, 2) + delay
+        self.lookahead = least if lookahead is None else int(lookahead)
+        if self.lookahead < least:
             raise ConfigError(
-                f"lookahead = {self.lookahead}: the policy observes {future} future frames and "
-                f"the first frame's velocity needs 2; use lookahead >= {max(future, 2)}"
+                f"lookahead = {self.lookahead}: the policy observes {future} future frames, "
+                f"the first frame's velocity needs 2 and the input's smoothing {delay} more; "
+                f"use lookahead >= {least}"
             )
         self._loop = ControlLoop(
             object_name,
@@ -53,7 +57,12 @@ class StreamingRefiner:
             policy_actor(policy),
             curriculum_iteration=policy.curriculum_iteration,
         )
-        self._builder = ReferenceBuilder(self._loop.scene, policy.env_config.policy_frequency)
+        self._builder = ReferenceBuilder(
+            self._loop.scene,
+            config.policy_frequency,
+            smoothing_window=config.smoothing_window,
+            smoothing_order=config.smoothing_order,
+        )
         self._emitted = 0
         self._flushed = False
 

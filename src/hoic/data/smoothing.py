@@ -1,0 +1,93 @@
+"""Savitzky–Golay smoothing of pose tracks, evaluated frame by frame.
+
+Each frame t of a track of T frames is the value at t of a polynomial of degree `order` fitted
+to the `window` frames around it: centred where the track allows, shifted inwards at its ends
+(scipy's ``savgol_filter`` with ``mode="interp"``). Frames are evaluated individually, so a
+stream can recompute just the frames a new arrival changes and still end with exactly the
+values of the whole track smoothed at once, bit for bit: a frame is final once `window` // 2
+frames follow it (and the track has at least `window` frames). A track shorter than `window` is
+returned as it is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.signal import savgol_coeffs
+
+from hoic.rotations import quat_conjugate, quat_from_rotvec, quat_multiply, quat_to_rotvec
+
+FloatArray = NDArray[np.float64]
+
+
+def _windows(num: int, frames: NDArray[np.int64], window: int) -> NDArray[np.int64]:
+    """The first frame of each frame's window."""
+    return np.clip(frames - window // 2, 0, num - window)
+
+
+def smooth_values(
+    values: ArrayLike, window: int, order: int, frames: ArrayLike | None = None
+) -> FloatArray:
+    """Smoothed values of a track at some of its frames.
+
+    Args:
+        values: The track (T, ...), e.g. positions (m) or angles (rad).
+        window: Window length (frames, odd, > `order`).
+        order: Polynomial degree.
+        frames: The frames to evaluate (K,); all when None.
+
+    Returns:
+        (K, ...) smoothed values; the values themselves when T < `window`.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    num = values.shape[0]
+    frames = np.arange(num) if frames is None else np.asarray(frames, dtype=np.int64)
+    if num < window:
+        return values[frames].copy()
+    starts = _windows(num, frames, window)
+    out = np.empty((frames.size, *values.shape[1:]))
+    for pos in np.unique(frames - starts):
+        chosen = np.flatnonzero(frames - starts == pos)
+        weights = savgol_coeffs(window, order, pos=int(pos), use="dot")
+        total = np.zeros((chosen.size, *values.shape[1:]))
+        for k, weight in enumerate(weights):  # elementwise: the same sums for any frames
+            total += weight * values[starts[chosen] + k]
+        out[chosen] = total
+    return out
+
+
+def smooth_rotations(
+    quats: ArrayLike, window: int, order: int, frames: ArrayLike | None = None
+) -> FloatArray:
+    """Savitzky–Golay smoothing of orientations in each frame's tangent space.
+
+    q'_t = q_t ⊗ exp(Σ_k c_k log(q_t⁻¹ q_{s+k})), with s the start of frame t's window and c the
+    Savitzky–Golay weights that evaluate the fitted polynomial at t. Exact for a rotation at
+    constant angular velocity about a fixed axis.
+
+    Args:
+        quats: Orientations (T, 4), wxyz, unit.
+        window: Window length (frames, odd, > `order`).
+        order: Polynomial degree.
+        frames: The frames to evaluate (K,); all when None.
+
+    Returns:
+        Unit quaternions (K, 4) with the sign of the input's; the input's when T < `window`.
+    """
+    quats = np.asarray(quats, dtype=np.float64)
+    num = quats.shape[0]
+    frames = np.arange(num) if frames is None else np.asarray(frames, dtype=np.int64)
+    if num < window:
+        return quats[frames].copy()
+    starts = _windows(num, frames, window)
+    inverse = quat_conjugate(quats[frames])
+    out = np.empty((frames.size, 4))
+    for pos in np.unique(frames - starts):
+        chosen = np.flatnonzero(frames - starts == pos)
+        weights = savgol_coeffs(window, order, pos=int(pos), use="dot")
+        delta = np.zeros((chosen.size, 3))
+        for k, weight in enumerate(weights):
+            relative = quat_multiply(inverse[chosen], quats[starts[chosen] + k])
+            delta += weight * quat_to_rotvec(relative)
+        out[chosen] = quat_multiply(quats[frames[chosen]], quat_from_rotvec(delta))
+    return out
