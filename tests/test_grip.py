@@ -1,6 +1,6 @@
 """The grip prior and the pushed-out start (`hoic.envs.grip`) on the bundled box sequence: the
-directions press each finger into the object, and `push_out` takes every finger that the
-tracker sank into it out, leaving the others."""
+directions press each finger into the object, and `push_out` lifts every finger that the
+tracker sank into it deeper than a held grasp's, leaving the others."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 from hoic.config import HandConfig, SceneConfig
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
-from hoic.envs.grip import GRIP_NONE, PUSH_OUT_CLEARANCE, GripProbe
+from hoic.envs.grip import GRIP_NONE, PUSH_OUT_DEPTH, GripProbe
 from hoic.evaluate.metrics import ground_truth_of
 from hoic.scene.build import Scene, build_scene
 from hoic.scene.state import frame_state, set_state
@@ -61,7 +61,7 @@ def test_grip_directions_press_each_finger_into_the_object():
     assert checked >= 10
 
 
-def test_push_out_takes_sunk_fingers_out_and_leaves_the_others():
+def test_push_out_lifts_sunk_fingers_and_leaves_the_others():
     sequence = load_sequence(bundled_sequences("box")[0])
     tracked = dataclasses.replace(sequence, gt={})  # the tracker's poses, with push-ins
     scene = _scene(tracked.hand_scale)
@@ -75,16 +75,15 @@ def test_push_out_takes_sunk_fingers_out_and_leaves_the_others():
         probe.push_out(scene.data, qpos)
         after = scene.data.qpos[qpos].reshape(5, 4)
         for finger in range(5):
-            if before[finger] < -2e-4:
+            if before[finger] < -PUSH_OUT_DEPTH - 2e-4:
                 depths.append((before[finger], _distance(scene, finger)))
-            elif before[finger] > 0.0:
+            elif before[finger] > -PUSH_OUT_DEPTH:
                 assert after[finger] == pytest.approx(joints[finger])
     depths = np.array(depths)
-    assert len(depths) >= 100
+    assert len(depths) >= 50
     assert np.all(depths[:, 1] >= depths[:, 0])  # no finger goes deeper
-    out = depths[:, 1] > -5e-5  # out, within the linearisation
-    # most come out, not far (measured: 85 %; the others' steps would not bring them out)
+    out = depths[:, 1] > -PUSH_OUT_DEPTH - 5e-5  # out to the depth, within the linearisation
+    # most come out, not far (the others' steps would not bring them out)
     assert out.mean() > 0.75
-    # the linearised step can overshoot a little (measured: at most 1.5 mm)
-    assert np.all(depths[out, 1] < PUSH_OUT_CLEARANCE + 2e-3)
-    assert np.median(depths[out, 1]) < PUSH_OUT_CLEARANCE + 1e-4
+    assert np.all(depths[out, 1] < 2e-3)  # the linearised step can overshoot a little
+    assert np.median(depths[out, 1]) < -PUSH_OUT_DEPTH + 1e-4

@@ -32,8 +32,10 @@ GRIP_FULL = 0.004
 """Distance (m) up to which a finger segment counts as on the object (full weight)."""
 GRIP_NONE = 0.008
 """Distance (m) from which it counts as off the object (no weight)."""
-PUSH_OUT_CLEARANCE = 2e-4
-"""Distance (m) `GripProbe.push_out` leaves between a finger it moved and the object."""
+PUSH_OUT_DEPTH = 5e-4
+"""Depth (m) down to which `GripProbe.push_out` lifts a finger that sinks deeper into the
+object. A held grasp's own fingers sit a fraction of a millimetre deep; lifting those clear
+would release the object exactly where the simulation restarts."""
 
 _SEGMENTS = len(C.SEGMENTS)
 _JOINTS = C.NUM_FINGER_JOINTS // len(C.FINGERS)
@@ -89,7 +91,7 @@ class GripProbe:
             out[finger * _JOINTS : (finger + 1) * _JOINTS] = weight * pull / np.linalg.norm(pull)
 
     def push_out(self, data: mujoco.MjData, qpos: NDArray[np.int64], rounds: int = 3) -> None:
-        """Moves every finger that is inside the object out of it, to `PUSH_OUT_CLEARANCE`,
+        """Moves every finger that is deeper inside the object than `PUSH_OUT_DEPTH` out to it,
         by Gauss–Newton steps along its press-in gradient (the other joints stay), and updates
         the kinematics. A tracker's fingers sink into the object by millimetres; starting the
         simulation there kicks the object out of the hand within a few frames. A step that
@@ -109,10 +111,10 @@ class GripProbe:
             for _ in range(rounds):
                 mujoco.mj_comPos(model, data)
                 distance, pull = self._nearest(data, finger)
-                if pull is None or distance >= 0.0:
+                if pull is None or distance >= -PUSH_OUT_DEPTH:
                     break
                 start = data.qpos[joints].copy()
-                step = -(PUSH_OUT_CLEARANCE - distance) * pull / float(pull @ pull)
+                step = -(-PUSH_OUT_DEPTH - distance) * pull / float(pull @ pull)
                 data.qpos[joints] = np.clip(start + step, low, high)
                 mujoco.mj_kinematics(model, data)
                 if self._nearest(data, finger)[0] <= distance:
