@@ -20,9 +20,12 @@ from hoic.rotations import quat_conjugate, quat_from_rotvec, quat_multiply, quat
 FloatArray = NDArray[np.float64]
 
 
-def _windows(num: int, frames: NDArray[np.int64], window: int) -> NDArray[np.int64]:
-    """The first frame of each frame's window."""
-    return np.clip(frames - window // 2, 0, num - window)
+def _plan(
+    num: int, frames: ArrayLike | None, window: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The frames to evaluate (all when None) and the first frame of each one's window."""
+    frames = np.arange(num) if frames is None else np.asarray(frames, dtype=np.int64)
+    return frames, np.clip(frames - window // 2, 0, num - window)
 
 
 def smooth_values(
@@ -40,11 +43,9 @@ def smooth_values(
         (K, ...) smoothed values; the values themselves when T < `window`.
     """
     values = np.asarray(values, dtype=np.float64)
-    num = values.shape[0]
-    frames = np.arange(num) if frames is None else np.asarray(frames, dtype=np.int64)
-    if num < window:
+    frames, starts = _plan(values.shape[0], frames, window)
+    if values.shape[0] < window:
         return values[frames].copy()
-    starts = _windows(num, frames, window)
     out = np.empty((frames.size, *values.shape[1:]))
     for pos in np.unique(frames - starts):
         chosen = np.flatnonzero(frames - starts == pos)
@@ -75,11 +76,9 @@ def smooth_rotations(
         Unit quaternions (K, 4) with the sign of the input's; the input's when T < `window`.
     """
     quats = np.asarray(quats, dtype=np.float64)
-    num = quats.shape[0]
-    frames = np.arange(num) if frames is None else np.asarray(frames, dtype=np.int64)
-    if num < window:
+    frames, starts = _plan(quats.shape[0], frames, window)
+    if quats.shape[0] < window:
         return quats[frames].copy()
-    starts = _windows(num, frames, window)
     inverse = quat_conjugate(quats[frames])
     out = np.empty((frames.size, 4))
     for pos in np.unique(frames - starts):

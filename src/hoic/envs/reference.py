@@ -187,15 +187,9 @@ class ReferenceBuilder:
             self._pose(t, *(raw[name][t] for name in _RAW))
             return
         frames = np.arange(self._posed, n)  # the frames whose smoothed pose changes
-        smooth = {
-            name: (smooth_rotations if name.endswith("quat") else smooth_values)(
-                raw[name][:n], window, self._order, frames
-            )
-            for name in _RAW
-        }
-        smooth["joints"] = np.clip(smooth["joints"], _JOINT_LOW, _JOINT_HIGH)
+        smooth = smooth_pose_tracks([raw[name][:n] for name in _RAW], window, self._order, frames)
         for k, frame in enumerate(frames):
-            self._pose(int(frame), *(smooth[name][k] for name in _RAW))
+            self._pose(int(frame), *(pose[k] for pose in smooth))
         self._final = min(self._final, max(0, self._posed - 1))  # their neighbours moved
         self._posed = max(0, n - window // 2) if n >= window else 0
 
@@ -277,6 +271,20 @@ class ReferenceBuilder:
         return Reference(fps=self.fps, **views)
 
 
+def smooth_pose_tracks(
+    poses: list[FloatArray], window: int, order: int, frames: NDArray[np.int64] | None = None
+) -> list[FloatArray]:
+    """The input's pose tracks (`_RAW` order, each (T, width)) smoothed at `frames` (all when
+    None): positions and angles by `smooth_values`, orientations by `smooth_rotations`,
+    finger angles clipped to their ranges."""
+    smooth = [
+        (smooth_rotations if name.endswith("quat") else smooth_values)(pose, window, order, frames)
+        for name, pose in zip(_RAW, poses, strict=True)
+    ]
+    smooth[2] = np.clip(smooth[2], _JOINT_LOW, _JOINT_HIGH)
+    return smooth
+
+
 def build_reference(
     scene: Scene, sequence: Sequence, smoothing_window: int = 1, smoothing_order: int = 2
 ) -> Reference:
@@ -303,13 +311,7 @@ def build_reference(
         sequence.obj_quat,
     ]
     if smoothing_window > 1:
-        poses = [
-            (smooth_rotations if name.endswith("quat") else smooth_values)(
-                pose, smoothing_window, smoothing_order
-            )
-            for name, pose in zip(_RAW, poses, strict=True)
-        ]
-        poses[2] = np.clip(poses[2], _JOINT_LOW, _JOINT_HIGH)
+        poses = smooth_pose_tracks(poses, smoothing_window, smoothing_order)
     builder = ReferenceBuilder(scene, sequence.fps, capacity=num)
     for t in range(num):
         builder.append(*(pose[t] for pose in poses))
