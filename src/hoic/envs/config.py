@@ -243,7 +243,7 @@ class Curriculum:
             return base
         progress = min(1.0, max(0, iteration) / self.termination_end)
         factor = self.termination_factor**progress
-        return replace(base, **{name: getattr(base, name) * factor for name in _THRESHOLDS})
+        return replace(base, **{name: getattr(base, name) * factor for name in TERMINATION_CHECKS})
 
     def reward_config(self, base: RewardConfig, iteration: int) -> RewardConfig:
         """Returns `base` with the scheduled values of iteration `iteration` (≥ 0)."""
@@ -282,13 +282,14 @@ class TerminationConfig:
     enabled: bool = True
 
 
-_THRESHOLDS = (
+TERMINATION_CHECKS = (
     "palm_position",
     "palm_rotation",
     "hand_points",
     "object_position",
     "object_rotation",
 )
+"""The `TerminationConfig` thresholds, in the order the env checks them."""
 
 
 @dataclass(frozen=True)
@@ -308,9 +309,9 @@ class EnvConfig:
         scene: The scene; its timestep and hand scale are replaced by the env.
         observation_bound: Observations are clipped to ± this (finite float32 always).
         push_out_start: Where an episode starts (or refinement puts the motion back on the
-            input), first move the fingers that the reference sinks into the object out of it
-            (`hoic.envs.grip.GripProbe.push_out`); off starts on the reference pose as it is,
-            as the authors did.
+            input), first lift the fingers that the reference sinks deeper than a held
+            grasp's into the object (`hoic.envs.grip.GripProbe.push_out`); off starts on the
+            reference pose as it is, as the authors did.
         smoothing_window: The reference is the input smoothed by a Savitzky–Golay filter over
             this many frames (odd; 1: the input as it is, the authors'), centred on each frame:
             the look-ahead takes out the tracker's jitter (`hoic.envs.reference`). A stream

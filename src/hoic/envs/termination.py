@@ -7,17 +7,11 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from hoic.envs.config import TerminationConfig
+from hoic.envs.config import TERMINATION_CHECKS, TerminationConfig
 
 FloatArray = NDArray[np.float64]
 
-TERMINATION_REASONS = (
-    "palm_position",
-    "palm_rotation",
-    "hand_points",
-    "object_position",
-    "object_rotation",
-)
+TERMINATION_REASONS = TERMINATION_CHECKS
 """The conditions, in the order they are checked; `check_termination` returns the first."""
 
 ERROR_SLOTS = np.array([2, 4, 1, 6, 7], dtype=np.int64)
