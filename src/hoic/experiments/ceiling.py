@@ -30,7 +30,7 @@ import math
 import multiprocessing
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hoic import __version__
 from hoic.config import ContactConfig, FrictionCone, PDGains
 from hoic.config_io import config_to_dict
 from hoic.envs import EnvConfig
@@ -324,7 +325,7 @@ def _input_errors(path: Path, seconds: float | None) -> dict[str, float]:
 
 def _job_key(candidate: str, mode: str, path: Path, seconds: float | None) -> str:
     env = json.dumps(config_to_dict(candidate_config(candidate)), sort_keys=True)
-    text = f"{mode}|{sha256_of([path])}|{seconds}|{env}"
+    text = f"{__version__}|{mode}|{sha256_of([path])}|{seconds}|{env}"
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -332,11 +333,14 @@ def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
     return {key: float(np.mean([row[key] for row in rows])) for key in rows[0]}
 
 
-def _pool(workers: int, jobs: list[Any]) -> Any:
+def _results(workers: int, jobs: list[Any]) -> Iterator[dict[str, float]]:
+    """Each job's result, in order, as it finishes."""
     if workers == 1 or len(jobs) <= 1:
-        return map(_run_job, jobs)
+        yield from map(_run_job, jobs)
+        return
     context = multiprocessing.get_context("spawn")
-    return ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context).map(_run_job, jobs)
+    with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context) as pool:
+        yield from pool.map(_run_job, jobs)
 
 
 def run_ceiling(
@@ -344,8 +348,9 @@ def run_ceiling(
 ) -> dict[str, Any]:
     """Runs every (candidate, mode) oracle on every sequence of the split; writes
     ``ceiling.md`` and ``results.json`` into `out` and returns the results. Each job's result
-    is cached in ``out/cache/`` under a hash of the env, the mode, the sequence file and
-    `seconds`, so an interrupted run resumes.
+    is cached in ``out/cache/`` under a hash of the hoic version, the env, the mode, the
+    sequence file and `seconds`, so an interrupted run resumes (delete the cache after
+    changing the simulation's code within a version).
 
     Args:
         config: What to measure.
@@ -372,7 +377,7 @@ def run_ceiling(
                     else:
                         jobs.append((candidate, mode, path, config.seconds))
                         keys.append(cached)
-    for job, cached, result in zip(jobs, keys, _pool(config.workers, jobs), strict=True):
+    for job, cached, result in zip(jobs, keys, _results(config.workers, jobs), strict=True):
         write_text_atomic(cached, json.dumps(finite(result)))
         results[(job[0], job[1], str(job[2]))] = result
     objects: dict[str, Any] = {}
