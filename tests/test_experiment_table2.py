@@ -132,7 +132,7 @@ def test_spread_gives_mean_sample_std_and_the_worst_sequence_by_direction() -> N
     assert one["std"]["hoic"]["ape_px"] == 0.0 and one["worst"]["hoic"]["ape_px"] == 10.0
 
 
-def test_a_benchmark_folder_gives_each_objects_test_split(tmp_path: Path) -> None:
+def test_a_benchmark_folder_gives_each_objects_test_or_named_split(tmp_path: Path) -> None:
     for name in ("box", "bottle"):
         for split in ("val", "test"):
             folder = tmp_path / name / split
@@ -142,6 +142,10 @@ def test_a_benchmark_folder_gives_each_objects_test_split(tmp_path: Path) -> Non
     assert [p.name for p in sequences_of("box", tmp_path)] == [
         "box_test_000.npz",
         "box_test_001.npz",
+    ]
+    assert [p.name for p in sequences_of("box", tmp_path, "val")] == [
+        "box_val_000.npz",
+        "box_val_001.npz",
     ]
     flat = tmp_path / "bottle" / "val"
     assert [p.name for p in sequences_of("bottle", flat)] == [
