@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import pytest
 
 from hoic.errors import AssetError
 from hoic.policy import Policy
+from hoic.policy.io import _with_fields_added_later
 from hoic.policy.bundled_policies import (
     BUNDLED_POLICY_PACKAGE,
     bundled_policy_path,
@@ -55,3 +57,32 @@ def test_an_unknown_object_names_the_shipped_ones() -> None:
     with pytest.raises(AssetError, match=r"'mug'.*shipped: .*box") as error:
         bundled_policy_path("mug")
     assert BUNDLED_POLICY_PACKAGE.split(".")[-1] in str(error.value)
+
+
+def test_a_policy_file_without_the_later_settings_loads_with_the_values_it_was_trained_with(
+    untrained_box_policy: Path, tmp_path: Path
+) -> None:
+    """A file written before the grip, the smoothing and the scene's cone existed gets the
+    values that applied then (the authors'), whatever today's defaults; values a file has stay."""
+    meta = json.loads(untrained_box_policy.with_suffix(".json").read_text(encoding="utf-8"))
+    env = meta["env"]
+    for section, key in (("scene", "cone"), ("scene", "impratio"), ("action", "grip")):
+        del env[section][key]
+    del env["reward"]["w_orel"], env["curriculum"]["termination_end"]
+    del env["push_out_start"], env["smoothing_window"]
+    env["reward"]["k_opos"] = 33.0
+    old = tmp_path / "old"
+    shutil.copy(untrained_box_policy.with_suffix(".safetensors"), old.with_suffix(".safetensors"))
+    old.with_suffix(".json").write_text(json.dumps(meta), encoding="utf-8")
+    config = Policy.load(old).env_config
+    assert config.scene.cone.value == "pyramidal" and config.scene.impratio == 1.0
+    assert config.action.grip == 0.0 and config.reward.w_orel == 0.0
+    assert config.curriculum.termination_end == 0
+    assert not config.push_out_start and config.smoothing_window == 1
+    assert config.reward.k_opos == 33.0  # what the file has is kept
+    # the filling itself, on values that differ from today's defaults
+    filled = _with_fields_added_later(
+        {"action": {"grip": 0.2}, "smoothing_window": 9},
+        {"action": {"grip": 0.0, "lead_targets": False}, "smoothing_window": 1, "x": 3},
+    )
+    assert filled == {"action": {"grip": 0.2, "lead_targets": False}, "smoothing_window": 9, "x": 3}

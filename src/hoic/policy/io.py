@@ -25,6 +25,29 @@ from hoic.train.normalizer import RunningNormalizer, normalize
 
 FORMAT = "hoic.policy/1"
 
+FIELDS_ADDED_LATER: dict[str, Any] = {
+    "scene": {"cone": "pyramidal", "impratio": 1.0},
+    "action": {"grip": 0.0},
+    "reward": {"w_orel": 0.0},
+    "curriculum": {"termination_end": 0},
+    "push_out_start": False,
+    "smoothing_window": 1,
+}
+"""Env settings added after the format's first version, with the values that applied to the
+policies written before them: a file that lacks one was trained with that value, whatever
+today's default."""
+
+
+def _with_fields_added_later(env: dict[str, Any], added: dict[str, Any]) -> dict[str, Any]:
+    """`env` (a policy file's env settings) with the missing `added` keys filled in."""
+    merged = dict(env)
+    for key, value in added.items():
+        if isinstance(value, dict):
+            merged[key] = _with_fields_added_later(dict(env.get(key, {})), value)
+        else:
+            merged.setdefault(key, value)
+    return merged
+
 
 class PolicyError(HoicError):
     """A policy file is missing, corrupted or not a hoic policy."""
@@ -134,7 +157,9 @@ class Policy:
         network.eval()
         return cls(
             object_name=meta["object"],
-            env_config=config_from_dict(EnvConfig, meta["env"]),
+            env_config=config_from_dict(
+                EnvConfig, _with_fields_added_later(meta["env"], FIELDS_ADDED_LATER)
+            ),
             meta=meta,
             network=network,
             normalizer_mean=mean.numpy(),
