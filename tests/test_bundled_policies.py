@@ -11,12 +11,12 @@ import pytest
 
 from hoic.errors import AssetError
 from hoic.policy import Policy
-from hoic.policy.io import _with_fields_added_later
 from hoic.policy.bundled_policies import (
     BUNDLED_POLICY_PACKAGE,
     bundled_policy_path,
     resolve_policy,
 )
+from hoic.policy.io import _with_fields_added_later
 
 SHIPPED = ("box", "bottle", "banana")
 MAX_BYTES = 10 * 1024 * 1024
