@@ -4,12 +4,12 @@ presses it in.
 Poses carry no force: a hand that reaches the tracked finger angles exactly touches the object
 without squeezing it, and the object slips out (`hoic experiment ceiling`: 20–90 drops a minute
 on the true poses, 0.2–3.6 with the ground truth's own servo targets, which squeeze). For each
-finger, `grip_directions` finds its segment nearest to the object at a reference frame; when
+finger, `GripProbe.directions` finds its segment nearest to the object at a reference frame; when
 that segment is within `GRIP_FULL` of the object (or inside it), the finger's direction is the
 unit joint-space vector Jᵀn/‖Jᵀn‖ (n: the direction into the object at the nearest point, J: the
 point's Jacobian over the finger's 4 joints) that moves the point into the object fastest; its
 weight falls linearly to 0 at `GRIP_NONE`. `ActionConfig.grip` scales it into the PD targets.
-The same gradient moves fingers that a tracker sank into the object back out
+The same gradient lifts fingers that a tracker sank deep into the object
 (`GripProbe.push_out`), where an episode starts (`EnvConfig.push_out_start`).
 """
 
