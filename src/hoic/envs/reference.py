@@ -184,25 +184,19 @@ class ReferenceBuilder:
         self._num = n = t + 1
         window = self._window
         if window == 1:
-            self._pose(t, *(raw[name][t] for name in _RAW))
+            self._pose(t, [raw[name][t] for name in _RAW])
             return
         frames = np.arange(self._posed, n)  # the frames whose smoothed pose changes
         smooth = smooth_pose_tracks([raw[name][:n] for name in _RAW], window, self._order, frames)
         for k, frame in enumerate(frames):
-            self._pose(int(frame), *(pose[k] for pose in smooth))
+            self._pose(int(frame), [pose[k] for pose in smooth])
         self._final = min(self._final, max(0, self._posed - 1))  # their neighbours moved
         self._posed = max(0, n - window // 2) if n >= window else 0
 
-    def _pose(
-        self,
-        t: int,
-        hand_root_pos: ArrayLike,
-        hand_root_quat: ArrayLike,
-        hand_joints: ArrayLike,
-        obj_pos: ArrayLike,
-        obj_quat: ArrayLike,
-    ) -> None:
-        """Sets frame t's pose and its kinematics."""
+    def _pose(self, t: int, pose: list[ArrayLike]) -> None:
+        """Sets frame t's pose (the input's fields of one frame, `_RAW` order) and its
+        kinematics."""
+        hand_root_pos, hand_root_quat, hand_joints, obj_pos, obj_quat = pose
         a = self._arrays
         previous = a["hand_qpos"][t - 1, 3:6] if t else None
         hinges = root_hinge_angles(np.asarray(hand_root_quat)[None], reference=previous)[0]
