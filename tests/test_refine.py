@@ -11,7 +11,7 @@ import pytest
 from hoic.cli import main
 from hoic.data import Sequence, load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
-from hoic.envs import HOImitationEnv
+from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.envs.reference import ReferenceBuilder, build_reference
 from hoic.errors import ConfigError, SequenceError
 from hoic.physics.audit import world_angular_velocity
@@ -89,10 +89,14 @@ def test_streaming_with_input_smoothing_equals_offline(policy: Policy, clip: Seq
         StreamingRefiner(smoothed, "box", lookahead=8)
 
 
-def test_reference_builder_smooths_like_the_whole_input_at_once(clip: Sequence) -> None:
+@pytest.mark.parametrize("finger_window", [None, 21])
+def test_reference_builder_smooths_like_the_whole_input_at_once(
+    clip: Sequence, finger_window: int | None
+) -> None:
     scene = build_scene("box")
-    offline = build_reference(scene, clip, smoothing_window=9)
-    builder = ReferenceBuilder(scene, clip.fps, capacity=4, smoothing_window=9)
+    windows = {"smoothing_window": 9, "finger_smoothing_window": finger_window}
+    offline = build_reference(scene, clip, **windows)
+    builder = ReferenceBuilder(scene, clip.fps, capacity=4, **windows)
     for t in range(clip.num_frames):
         builder.append(*(getattr(clip, name)[t] for name in _POSE))
         if t in (3, 20):  # a reference read mid-stream changes nothing of the final one
@@ -107,6 +111,21 @@ def test_reference_builder_smooths_like_the_whole_input_at_once(clip: Sequence) 
     raw = build_reference(scene, clip)
     jerk = [np.abs(np.diff(r.root_pos, 2, axis=0)).mean() for r in (raw, offline)]
     assert jerk[1] < 0.5 * jerk[0]
+    # the fingers' own window smooths them more and leaves the palm as the common window does
+    common = build_reference(scene, clip, smoothing_window=9)
+    np.testing.assert_array_equal(offline.root_pos, common.root_pos)
+    fingers = [np.abs(np.diff(r.hand_qpos[:, 6:], 2, axis=0)).mean() for r in (common, offline)]
+    assert (fingers[1] < 0.7 * fingers[0]) == (finger_window is not None)
+
+
+def test_finger_smoothing_window_is_checked_and_sets_the_stream_delay() -> None:
+    with pytest.raises(ConfigError, match="finger_smoothing_window"):
+        EnvConfig(smoothing_window=9, finger_smoothing_window=8)
+    with pytest.raises(ConfigError, match="smoothing_order"):
+        EnvConfig(smoothing_window=9, finger_smoothing_window=3, smoothing_order=3)
+    assert EnvConfig(smoothing_window=9).smoothing_delay == 4
+    assert EnvConfig(smoothing_window=9, finger_smoothing_window=61).smoothing_delay == 30
+    assert EnvConfig(smoothing_window=61, finger_smoothing_window=1).smoothing_delay == 30
 
 
 def test_refined_output_file(policy: Policy, clip: Sequence, tmp_path: Path) -> None:

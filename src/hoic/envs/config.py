@@ -317,6 +317,11 @@ class EnvConfig:
             the look-ahead takes out the tracker's jitter (`hoic.envs.reference`). A stream
             then waits `smoothing_window` // 2 more frames.
         smoothing_order: The filter's polynomial degree (< `smoothing_window`).
+        finger_smoothing_window: The window of the finger angles alone (odd; None: the same
+            as `smoothing_window`). A tracker's finger errors, not its root's, move the object
+            in a grasp: each jitter or short lift of a finger shifts the object, which then
+            stays where it was pushed (docs/fidelity.md). A stream waits half the larger
+            window.
     """
 
     policy_frequency: float = 30.0
@@ -332,6 +337,7 @@ class EnvConfig:
     push_out_start: bool = False
     smoothing_window: int = 1
     smoothing_order: int = 2
+    finger_smoothing_window: int | None = None
 
     def __post_init__(self) -> None:
         _require(
@@ -345,20 +351,22 @@ class EnvConfig:
         _require(
             self.future_frames >= 1, "EnvConfig", "future_frames", self.future_frames, "use ≥ 1"
         )
-        window, order = self.smoothing_window, self.smoothing_order
-        _require(
-            window >= 1 and window % 2 == 1,
-            "EnvConfig",
-            "smoothing_window",
-            window,
-            "use an odd number of frames (1: no smoothing)",
-        )
+        for name in ("smoothing_window", "finger_smoothing_window"):
+            window = getattr(self, name)
+            _require(
+                window is None or (window >= 1 and window % 2 == 1),
+                "EnvConfig",
+                name,
+                window,
+                "use an odd number of frames (1: no smoothing)",
+            )
+        order, window = self.smoothing_order, min(self.smoothing_window, self.finger_window)
         _require(
             order >= 0 and (window == 1 or order < window),
             "EnvConfig",
             "smoothing_order",
             order,
-            f"use a degree below smoothing_window = {window}",
+            f"use a degree below the smoothing window = {window}",
         )
         _require(
             self.observation_bound > 0,
@@ -374,9 +382,15 @@ class EnvConfig:
         return self.physics.model
 
     @property
+    def finger_window(self) -> int:
+        """The smoothing window of the finger angles (frames)."""
+        window = self.finger_smoothing_window
+        return self.smoothing_window if window is None else window
+
+    @property
     def smoothing_delay(self) -> int:
         """Frames after which a reference frame's smoothed pose is final (0 without smoothing)."""
-        return self.smoothing_window // 2
+        return max(self.smoothing_window, self.finger_window) // 2
 
     @property
     def timestep(self) -> float:

@@ -184,7 +184,13 @@ class HOImitationEnv(gym.Env):
         ):
             raise AssetError("hand joints and actuators must come first; build with build_scene")
         self.references: tuple[Reference, ...] = tuple(
-            build_reference(self.scene, seq, config.smoothing_window, config.smoothing_order)
+            build_reference(
+                self.scene,
+                seq,
+                config.smoothing_window,
+                config.smoothing_order,
+                config.finger_smoothing_window,
+            )
             for seq in sequences
         )
         self._starts = np.cumsum([ref.num_frames - 1 for ref in self.references])

@@ -102,7 +102,7 @@ class ReferenceBuilder:
     look-ahead that a refinement has anyway takes out the tracker's jitter, which stiff servos
     would otherwise reproduce. A frame's pose is then final once W // 2 frames follow it, and
     the frames before that are recomputed as frames arrive; the result equals the whole input
-    smoothed at once.
+    smoothed at once. The finger angles may have a window of their own (then W is the larger).
 
     Args:
         scene: A scene of the sequence's object and hand scale (its model is not modified).
@@ -110,6 +110,7 @@ class ReferenceBuilder:
         capacity: Frames to allocate for at first (grows as needed).
         smoothing_window: W, odd (1: the input as it is).
         smoothing_order: Degree of the fitted polynomial (< W).
+        finger_smoothing_window: The finger angles' window (odd; None: `smoothing_window`).
     """
 
     def __init__(
@@ -119,9 +120,11 @@ class ReferenceBuilder:
         capacity: int = 64,
         smoothing_window: int = 1,
         smoothing_order: int = 2,
+        finger_smoothing_window: int | None = None,
     ) -> None:
         self.fps = float(fps)
-        self._window, self._order = int(smoothing_window), int(smoothing_order)
+        self._windows = _track_windows(smoothing_window, finger_smoothing_window)
+        self._window, self._order = max(self._windows), int(smoothing_order)
         self._model, self._index = scene.model, scene.index
         self._data = mujoco.MjData(scene.model)
         index = scene.index
@@ -187,7 +190,8 @@ class ReferenceBuilder:
             self._pose(t, [raw[name][t] for name in _RAW])
             return
         frames = np.arange(self._posed, n)  # the frames whose smoothed pose changes
-        smooth = smooth_pose_tracks([raw[name][:n] for name in _RAW], window, self._order, frames)
+        tracks = [raw[name][:n] for name in _RAW]
+        smooth = smooth_pose_tracks(tracks, self._windows, self._order, frames)
         for k, frame in enumerate(frames):
             self._pose(int(frame), [pose[k] for pose in smooth])
         self._final = min(self._final, max(0, self._posed - 1))  # their neighbours moved
@@ -265,22 +269,42 @@ class ReferenceBuilder:
         return Reference(fps=self.fps, **views)
 
 
+def _track_windows(window: int, finger_window: int | None) -> tuple[int, ...]:
+    """The smoothing window of each `_RAW` track: `finger_window` for the finger angles (when
+    given), `window` for the others."""
+    return tuple(
+        finger_window if name == "joints" and finger_window is not None else window for name in _RAW
+    )
+
+
 def smooth_pose_tracks(
-    poses: list[FloatArray], window: int, order: int, frames: NDArray[np.int64] | None = None
+    poses: list[FloatArray],
+    windows: tuple[int, ...],
+    order: int,
+    frames: NDArray[np.int64] | None = None,
 ) -> list[FloatArray]:
     """The input's pose tracks (`_RAW` order, each (T, width)) smoothed at `frames` (all when
-    None): positions and angles by `smooth_values`, orientations by `smooth_rotations`,
-    finger angles clipped to their ranges."""
+    None), each over its window (`_RAW` order; 1: as it is): positions and angles by
+    `smooth_values`, orientations by `smooth_rotations`, finger angles clipped to their
+    ranges."""
     smooth = [
-        (smooth_rotations if name.endswith("quat") else smooth_values)(pose, window, order, frames)
-        for name, pose in zip(_RAW, poses, strict=True)
+        pose[frames if frames is not None else slice(None)].copy()
+        if window == 1
+        else (smooth_rotations if name.endswith("quat") else smooth_values)(
+            pose, window, order, frames
+        )
+        for name, pose, window in zip(_RAW, poses, windows, strict=True)
     ]
     smooth[2] = np.clip(smooth[2], _JOINT_LOW, _JOINT_HIGH)
     return smooth
 
 
 def build_reference(
-    scene: Scene, sequence: Sequence, smoothing_window: int = 1, smoothing_order: int = 2
+    scene: Scene,
+    sequence: Sequence,
+    smoothing_window: int = 1,
+    smoothing_order: int = 2,
+    finger_smoothing_window: int | None = None,
 ) -> Reference:
     """Computes the reference arrays of a sequence on a scene's model (which it does not modify).
 
@@ -290,6 +314,7 @@ def build_reference(
         smoothing_window: Savitzky–Golay window over the input (frames, odd; 1: none), as
             `ReferenceBuilder` (the whole sequence is smoothed at once, with the same result).
         smoothing_order: Its polynomial degree.
+        finger_smoothing_window: The finger angles' window (None: `smoothing_window`).
 
     Raises:
         SequenceError: The sequence has fewer than 2 frames.
@@ -304,8 +329,9 @@ def build_reference(
         sequence.obj_pos,
         sequence.obj_quat,
     ]
-    if smoothing_window > 1:
-        poses = smooth_pose_tracks(poses, smoothing_window, smoothing_order)
+    windows = _track_windows(smoothing_window, finger_smoothing_window)
+    if max(windows) > 1:
+        poses = smooth_pose_tracks(poses, windows, smoothing_order)
     builder = ReferenceBuilder(scene, sequence.fps, capacity=num)
     for t in range(num):
         builder.append(*(pose[t] for pose in poses))

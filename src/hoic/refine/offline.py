@@ -108,7 +108,11 @@ def run_loop(loop: ControlLoop, sequence: Sequence, progress: bool = False) -> l
     the loop reads no frame beyond its look-ahead, so this equals streaming)."""
     config = loop.env.config
     reference = build_reference(
-        loop.scene, sequence, config.smoothing_window, config.smoothing_order
+        loop.scene,
+        sequence,
+        config.smoothing_window,
+        config.smoothing_order,
+        config.finger_smoothing_window,
     )  # as a stream builds it
     frames = [loop.start(reference)]
     for _ in tqdm(range(1, sequence.num_frames), disable=not progress, unit="frame"):

@@ -62,6 +62,7 @@ class StreamingRefiner:
             config.policy_frequency,
             smoothing_window=config.smoothing_window,
             smoothing_order=config.smoothing_order,
+            finger_smoothing_window=config.finger_smoothing_window,
         )
         self._emitted = 0
         self._flushed = False
