@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from hoic.config import FrictionCone
 from hoic.config_io import config_from_dict, config_to_dict
 from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
@@ -24,7 +25,14 @@ from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 from hoic.train.ppo import clipped_surrogate, gae
 from hoic.train.rollout import RolloutWorker
-from hoic.train.trainer import ImitationEnvFactory, Trainer, read_config_file, train
+from hoic.train.trainer import (
+    ImitationEnvFactory,
+    Trainer,
+    preset_config,
+    preset_names,
+    read_config_file,
+    train,
+)
 
 TINY = TrainConfig(
     ppo=PPOConfig(samples_per_iteration=120, policy_hidden=(16,), value_hidden=(16,)),
@@ -99,6 +107,18 @@ def test_config_files_round_trip_and_refuse_unknown_keys(tmp_path: Path) -> None
     path.write_text(json.dumps({"ppo": {"epohcs": 3}}))
     with pytest.raises(ConfigError, match=r"ppo\.epohcs"):
         read_config_file(path)
+
+
+def test_the_fidelity_preset_is_the_shipped_design_and_defaults_stay_the_authors() -> None:
+    assert "fidelity" in preset_names()
+    env = preset_config("fidelity").env
+    assert env.scene.cone is FrictionCone.ELLIPTIC and env.scene.hand.slide_gains.kp == 3000.0
+    assert not env.action.compensation and env.action.lead_targets and env.action.grip > 0.0
+    assert env.smoothing_window > 1 and env.finger_window > env.smoothing_window
+    default = TrainConfig().env
+    assert default.action.compensation and default.scene.cone is FrictionCone.PYRAMIDAL
+    with pytest.raises(ConfigError, match="preset 'fidelty' is unknown; use one of fidelity"):
+        preset_config("fidelty")
 
 
 def _final_policy(run: Path) -> dict[str, torch.Tensor]:

@@ -216,9 +216,11 @@ def _train(args: argparse.Namespace) -> None:
     from dataclasses import replace
 
     from hoic.train import Backend, TrainConfig
-    from hoic.train.trainer import read_config_file, stored_run_config, train
+    from hoic.train.trainer import preset_config, read_config_file, stored_run_config, train
 
     config = read_config_file(args.config) if args.config else None
+    if args.preset:
+        config = preset_config(args.preset)
     if not args.resume or args.samples or args.workers or args.backend:
         if config is None:  # a resumed run changes its own config, a new one the defaults
             config = stored_run_config(args.out)[1] if args.resume else TrainConfig()
@@ -462,7 +464,13 @@ def _build_parser() -> argparse.ArgumentParser:
     training.add_argument(
         "--data", required=True, type=Path, help="folder of kinematic .npz sequences"
     )
-    training.add_argument("--config", type=Path, help="JSON file of TrainConfig overrides")
+    settings = training.add_mutually_exclusive_group()
+    settings.add_argument("--config", type=Path, help="JSON file of TrainConfig overrides")
+    settings.add_argument(
+        "--preset",
+        help="bundled TrainConfig overrides by name: fidelity (the shipped policies' design; "
+        "without it, the authors' settings)",
+    )
     training.add_argument("--samples", type=int, help="total transitions (default 2,000,000)")
     training.add_argument("--workers", type=int, help="rollout workers (default 2)")
     training.add_argument("--out", type=Path, default=Path("runs/train"), help="run folder")

@@ -114,6 +114,30 @@ def read_config_file(path: str | os.PathLike[str]) -> TrainConfig:
     return config_from_dict(TrainConfig, data)
 
 
+PRESETS = Path(__file__).resolve().parent / "presets"
+"""Bundled `TrainConfig` override files, one per preset name (``NAME.json``).
+
+``fidelity``: the design of the shipped policies (docs/fidelity.md): the benchmark world's
+servos and contact model, no compensation, lead targets, the grip prior, smoothed input, sharp
+constant kernels and small residuals. The defaults stay the authors' settings."""
+
+
+def preset_names() -> tuple[str, ...]:
+    """The bundled presets' names."""
+    return tuple(sorted(path.stem for path in PRESETS.glob("*.json")))
+
+
+def preset_config(name: str) -> TrainConfig:
+    """The `TrainConfig` of a bundled preset (`PRESETS`).
+
+    Raises:
+        ConfigError: No preset has that name.
+    """
+    if name not in preset_names():
+        raise ConfigError(f"preset {name!r} is unknown; use one of {', '.join(preset_names())}")
+    return read_config_file(PRESETS / f"{name}.json")
+
+
 @dataclass(frozen=True)
 class TrainResult:
     """What a run did.
