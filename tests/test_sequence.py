@@ -173,7 +173,7 @@ def test_load_missing_file(tmp_path: Path) -> None:
 def test_load_text_file(tmp_path: Path) -> None:
     path = tmp_path / "notes.npz"
     path.write_text("hand,object\n1,2\n")
-    with pytest.raises(SequenceError, match=r"not a readable \.npz") as info:
+    with pytest.raises(SequenceError, match=r"is not an \.npz archive \(it starts with") as info:
         load_sequence(path)
     assert info.value.field == str(path)
 

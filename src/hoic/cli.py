@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import sys
 import warnings
@@ -16,6 +17,28 @@ from pathlib import Path
 
 from hoic import __version__
 from hoic.errors import HoicError
+
+
+def _positive_int(text: str) -> int:
+    """An argparse type: a whole number ≥ 1 (counts, sizes)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number; use one ≥ 1") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is invalid; use a whole number ≥ 1")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0 (durations, masses, scales)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; use one > 0") from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f"{value} is invalid; use a finite number > 0")
+    return value
 
 
 def _assets_hand(args: argparse.Namespace) -> None:
@@ -104,6 +127,7 @@ def _data_plot(args: argparse.Namespace) -> None:
     from hoic.data import load_sequence
     from hoic.evaluate.plots import plot_trajectories
 
+    _check_suffix(args.out, ".png")
     path = plot_trajectories(load_sequence(args.file), args.out)
     print(f"wrote {path}")
 
@@ -112,6 +136,7 @@ def _scene(args: argparse.Namespace) -> None:
     from hoic.render.offscreen import render_png
     from hoic.scene import build_scene
 
+    _check_suffix(args.png, ".png", "--png")
     path = render_png(build_scene(args.object), args.png)
     print(f"wrote {path}")
 
@@ -158,12 +183,44 @@ def _audit(args: argparse.Namespace) -> None:
             print(f"wrote {path}")
 
 
+def _check_suffix(path: Path, suffix: str, flag: str = "--out") -> None:
+    """Refuses an output path that is a folder or does not end in `suffix`."""
+    from hoic.errors import ConfigError
+
+    if path.is_dir() or path.suffix.lower() != suffix:
+        what = "is a folder" if path.is_dir() else f"does not end in {suffix}"
+        raise ConfigError(f"{flag} {path} {what}; fix: name a {suffix} file, e.g. out{suffix}")
+
+
+def _check_output(
+    out: Path, inputs: Sequence[Path], overwrite: bool, ours: Callable[[Path], bool]
+) -> None:
+    """Refuses an output path that is one of the inputs, a folder, or an existing file that
+    `ours` does not recognise as this command's output (unless `overwrite`)."""
+    from hoic.errors import ConfigError
+
+    if out.is_dir():
+        raise ConfigError(f"--out {out} is a folder; fix: name the output file, e.g. {out}/x.npz")
+    for source in inputs:
+        if out.exists() and source.exists() and out.samefile(source):
+            raise ConfigError(
+                f"--out {out} is the input file: writing it would replace the input (and any "
+                "ground truth in it); fix: write the output to another path"
+            )
+    if out.exists() and not overwrite and not ours(out):
+        raise ConfigError(
+            f"--out {out} exists and is not an output of this command; fix: choose another "
+            "path, or pass --overwrite to replace it"
+        )
+
+
 def _refine(args: argparse.Namespace) -> None:
-    from hoic.data import load_sequence, save_sequence
+    from hoic.data import is_refined_sequence, load_sequence, save_sequence
     from hoic.policy import Policy
     from hoic.policy.bundled_policies import resolve_policy
     from hoic.refine import pd_tracking, refine_sequence
 
+    _check_output(args.out, [args.input], args.overwrite, is_refined_sequence)
     sequence = load_sequence(args.input)
     if args.pd_only:
         refined = pd_tracking(sequence, progress=True)
@@ -202,10 +259,11 @@ def _render(args: argparse.Namespace) -> None:
     config = RenderConfig(
         width=args.width, height=args.height, view=View(args.view), layout=Layout(args.layout)
     )
+    out = args.out.with_suffix(".png") if args.png and not args.out.is_dir() else args.out
+    _check_suffix(out, ".png" if args.png else ".mp4")
     frames = parse_frame_range(args.frames) if args.frames else None
     sequences = [args.input, *args.compare]
     if args.png:
-        out = args.out.with_suffix(".png")
         path = render_strip(sequences, out, args.labels, frames, args.count, config)
     else:
         path = render_comparison(sequences, args.out, args.labels, frames, config, progress=True)
@@ -221,12 +279,13 @@ def _train(args: argparse.Namespace) -> None:
     config = read_config_file(args.config) if args.config else None
     if args.preset:
         config = preset_config(args.preset)
-    if not args.resume or args.samples or args.workers or args.backend:
+    given = (args.samples, args.workers, args.backend)
+    if not args.resume or any(value is not None for value in given):
         if config is None:  # a resumed run changes its own config, a new one the defaults
             config = stored_run_config(args.out)[1] if args.resume else TrainConfig()
-        if args.samples:
+        if args.samples is not None:
             config = replace(config, samples=args.samples)
-        if args.workers:
+        if args.workers is not None:
             config = replace(config, workers=args.workers)
         if args.backend:
             config = replace(config, backend=Backend(args.backend), ray_address=args.address)
@@ -301,7 +360,9 @@ def _add_generation_options(parser: argparse.ArgumentParser) -> None:
     """The options shared by `data synth` and `data benchmark`."""
     parser.add_argument("--seed", type=int, default=0, help="seed of the run")
     parser.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
-    parser.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    parser.add_argument(
+        "--workers", type=_positive_int, help="worker processes (default: all cores)"
+    )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
         "--overwrite",
@@ -339,8 +400,8 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     imp.add_argument("mesh", type=Path, help="mesh file (.obj, .stl, .ply)")
     imp.add_argument("--name", required=True, help="object name, e.g. mug (lowercase, digits, _)")
-    imp.add_argument("--mass", required=True, type=float, help="object mass in kg")
-    imp.add_argument("--scale", type=float, default=1.0, help="uniform scale after units")
+    imp.add_argument("--mass", required=True, type=_positive_float, help="object mass in kg")
+    imp.add_argument("--scale", type=_positive_float, default=1.0, help="uniform scale after units")
     imp.add_argument(
         "--units", choices=("m", "mm"), default="m", help="length unit of the mesh file"
     )
@@ -360,8 +421,10 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     synth.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
     synth.add_argument("--split", required=True, choices=("train", "val", "test"))
-    synth.add_argument("--minutes", required=True, type=float, help="total length (min)")
-    synth.add_argument("--duration", type=float, default=60.0, help="length of each sequence (s)")
+    synth.add_argument("--minutes", required=True, type=_positive_float, help="total length (min)")
+    synth.add_argument(
+        "--duration", type=_positive_float, default=60.0, help="length of each sequence (s)"
+    )
     _add_generation_options(synth)
     bench = add(
         data_commands,
@@ -409,6 +472,11 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     refine.add_argument("--input", required=True, type=Path, help="kinematic .npz sequence")
     refine.add_argument("--out", required=True, type=Path, help="output .npz (hoic.sequence/1)")
+    refine.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing --out that is not a refined sequence",
+    )
 
     evaluate = add(
         commands,
@@ -424,7 +492,10 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument("--no-video", action="store_true", help="skip compare.mp4")
     evaluate.add_argument(
-        "--iou-scale", type=float, default=0.5, help="IoU mask resolution relative to the camera"
+        "--iou-scale",
+        type=_positive_float,
+        default=0.5,
+        help="IoU mask resolution relative to the camera",
     )
 
     render = add(
@@ -455,9 +526,11 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     render.add_argument("--frames", help="frames a:b (a to b - 1; default: all)")
     render.add_argument("--png", action="store_true", help="write a still strip PNG instead")
-    render.add_argument("--count", type=int, default=5, help="frames in the strip (with --png)")
-    render.add_argument("--width", type=int, default=640, help="panel width (px)")
-    render.add_argument("--height", type=int, default=480, help="panel height (px)")
+    render.add_argument(
+        "--count", type=_positive_int, default=5, help="frames in the strip (with --png)"
+    )
+    render.add_argument("--width", type=_positive_int, default=640, help="panel width (px)")
+    render.add_argument("--height", type=_positive_int, default=480, help="panel height (px)")
 
     training = add(commands, "train", _train, "train an imitation policy with PPO")
     training.add_argument("--object", required=True, help="object name")
@@ -471,8 +544,10 @@ def _build_parser() -> argparse.ArgumentParser:
         help="bundled TrainConfig overrides by name: fidelity (the shipped policies' design; "
         "without it, the authors' settings)",
     )
-    training.add_argument("--samples", type=int, help="total transitions (default 2,000,000)")
-    training.add_argument("--workers", type=int, help="rollout workers (default 2)")
+    training.add_argument(
+        "--samples", type=_positive_int, help="total transitions (default 2,000,000)"
+    )
+    training.add_argument("--workers", type=_positive_int, help="rollout workers (default 2)")
     training.add_argument("--out", type=Path, default=Path("runs/train"), help="run folder")
     training.add_argument("--resume", action="store_true", help="continue the run in --out")
     training.add_argument("--backend", choices=("local", "ray"), help="where workers run")
@@ -501,9 +576,14 @@ def _build_parser() -> argparse.ArgumentParser:
         ablation = add(experiment_commands, name, _experiment_ablation, help_text)
         ablation.add_argument("--object", default="box", help="object (default box)")
         ablation.add_argument(
-            "--budget", type=int, default=1_500_000, help="samples per run (default 1,500,000)"
+            "--budget",
+            type=_positive_int,
+            default=1_500_000,
+            help="samples per run (default 1,500,000)",
         )
-        ablation.add_argument("--workers", type=int, default=2, help="rollout workers (default 2)")
+        ablation.add_argument(
+            "--workers", type=_positive_int, default=2, help="rollout workers (default 2)"
+        )
         ablation.add_argument(
             "--data", type=Path, help="kinematic training clips (default: written)"
         )
@@ -538,10 +618,16 @@ def _build_parser() -> argparse.ArgumentParser:
         help="the split of a benchmark folder (default test; val to tune)",
     )
     table2.add_argument(
-        "--iou-scale", type=float, default=0.5, help="IoU mask resolution relative to the camera"
+        "--iou-scale",
+        type=_positive_float,
+        default=0.5,
+        help="IoU mask resolution relative to the camera",
     )
     table2.add_argument(
-        "--workers", type=int, default=2, help="processes, one test sequence each (default 2)"
+        "--workers",
+        type=_positive_int,
+        default=2,
+        help="processes, one test sequence each (default 2)",
     )
     table2.add_argument(
         "--out", type=Path, default=Path("runs/table2"), help="output folder (runs/table2)"
@@ -560,10 +646,12 @@ def _build_parser() -> argparse.ArgumentParser:
     ceiling.add_argument(
         "--objects", default="box,bottle,banana", help="comma-separated objects (default all 3)"
     )
-    ceiling.add_argument("--seconds", type=float, help="only the first SECONDS of each sequence")
+    ceiling.add_argument(
+        "--seconds", type=_positive_float, help="only the first SECONDS of each sequence"
+    )
     ceiling.add_argument("--candidates", help="comma-separated candidates (default: all)")
     ceiling.add_argument("--modes", help="comma-separated oracles: pd, replay (default both)")
-    ceiling.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ceiling.add_argument("--workers", type=_positive_int, default=2, help="processes (default 2)")
     ceiling.add_argument(
         "--out", type=Path, default=Path("runs/ceiling"), help="output folder (runs/ceiling)"
     )
@@ -573,8 +661,12 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", type=Path, default=Path("demo-output"), help="output folder")
     demo.add_argument("--objects", default="box,bottle,banana", help="comma-separated objects")
-    demo.add_argument("--workers", type=int, default=3, help="worker processes (default 3)")
-    demo.add_argument("--frames", type=int, help="only the first FRAMES frames of each sequence")
+    demo.add_argument(
+        "--workers", type=_positive_int, default=3, help="worker processes (default 3)"
+    )
+    demo.add_argument(
+        "--frames", type=_positive_int, help="only the first FRAMES frames of each sequence"
+    )
     demo.add_argument("--no-video", action="store_true", help="skip compare.mp4")
     demo.add_argument("--policies", type=Path, help="folder of OBJECT policies (default: bundled)")
     return parser

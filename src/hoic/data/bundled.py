@@ -6,6 +6,7 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from hoic.data.io import sequence_files
 from hoic.errors import AssetError
 
 BUNDLED_PACKAGE = "hoic.data.bundled_test"
@@ -19,7 +20,7 @@ def bundled_sequences(object_name: str | None = None) -> list[Path]:
         AssetError: The installation has no bundled sequences (of that object).
     """
     folder = Path(str(resources.files(BUNDLED_PACKAGE)))
-    paths = sorted(folder.glob("*.npz"))
+    paths = sequence_files(folder)
     if object_name is not None:
         paths = [p for p in paths if p.name.startswith(f"{object_name}_")]
     if not paths:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import zipfile
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hoic.constants import FORMAT
 from hoic.data.sequence import Sequence
 from hoic.data.validate import validate_sequence
 from hoic.errors import SequenceError
@@ -85,6 +87,7 @@ def load_sequence(
     path = Path(path)
     if not path.is_file():
         raise SequenceError(str(path), "no such file", "check the path; sequence files end in .npz")
+    _check_magic(path)
     try:
         archive = np.load(path, allow_pickle=False)
         if not isinstance(archive, np.lib.npyio.NpzFile):
@@ -104,8 +107,82 @@ def load_sequence(
     return validate_sequence(arrays, known_objects=known_objects)
 
 
+def sequence_files(folder: str | os.PathLike[str], pattern: str = "*.npz") -> list[Path]:
+    """The sequence files of a folder, sorted, without hidden files: an interrupted atomic
+    write leaves a hidden ``.NAME.<hex>.tmp.npz`` behind (`hoic.io_utils.atomic_path`), which
+    is skipped with a warning that names it.
+
+    Args:
+        folder: The folder.
+        pattern: Glob pattern of the files (default every ``.npz``).
+    """
+    files = sorted(Path(folder).glob(pattern))
+    hidden = [path for path in files if path.name.startswith(".")]
+    if hidden:
+        logger.warning(
+            "skipped %d hidden file(s) in %s, left by an interrupted write: %s (delete them)",
+            len(hidden),
+            folder,
+            ", ".join(path.name for path in hidden),
+        )
+    return [path for path in files if not path.name.startswith(".")]
+
+
+def is_refined_sequence(path: str | os.PathLike[str]) -> bool:
+    """Whether `path` is a `hoic.sequence/1` file that a refinement wrote (its ``meta`` has a
+    ``refinement`` entry); reads only the ``format`` and ``meta`` members."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            if not isinstance(archive, np.lib.npyio.NpzFile) or "meta" not in archive.files:
+                return False
+            meta = json.loads(str(archive["meta"]))
+            return str(archive["format"]) == FORMAT and "refinement" in meta
+    except (*_READ_ERRORS, KeyError):
+        return False
+
+
+def _check_magic(path: Path) -> None:
+    """Refuses a file that is neither a zip archive nor an ``.npy`` array by its first bytes
+    (numpy would take it for pickled data and say so)."""
+    try:
+        with open(path, "rb") as file:
+            start = file.read(6)
+    except OSError as exc:
+        raise SequenceError(str(path), f"cannot be read ({exc.strerror})", _NPZ_FIX) from None
+    if not (start.startswith(b"PK\x03\x04") or start.startswith(b"PK\x05\x06")) and not (
+        start == np.lib.format.MAGIC_PREFIX
+    ):
+        raise SequenceError(
+            str(path), f"is not an .npz archive (it starts with {start!r})", _NPZ_FIX
+        )
+
+
+def _check_declared_size(archive: np.lib.npyio.NpzFile, key: str, path: Path) -> None:
+    """Refuses a member whose header declares more data than the member holds (a corrupt or
+    forged header would otherwise make numpy allocate it)."""
+    name = f"{key}.npy"
+    info = archive.zip.getinfo(name)
+    with archive.zip.open(name) as member:
+        version = np.lib.format.read_magic(member)
+        read_header = (
+            np.lib.format.read_array_header_1_0
+            if version == (1, 0)
+            else np.lib.format.read_array_header_2_0
+        )
+        shape, _, dtype = read_header(member)
+    declared = int(np.prod(shape, dtype=np.float64) * dtype.itemsize)
+    if declared > info.file_size:
+        raise SequenceError(
+            key,
+            f"in {path} declares shape {shape} ({declared:,} bytes) but holds "
+            f"{info.file_size:,} bytes: the file is corrupt",
+            _NPZ_FIX,
+        )
+
+
 def _read_member(archive: np.lib.npyio.NpzFile, key: str, path: Path) -> np.ndarray:
     try:
+        _check_declared_size(archive, key, path)
         return archive[key]
     except ValueError as exc:
         # allow_pickle=False makes numpy refuse object arrays with a ValueError.

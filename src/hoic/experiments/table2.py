@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from hoic.data.io import sequence_files
 from hoic.errors import ConfigError
 from hoic.evaluate.report import METRICS as REPORT_ROWS
 from hoic.evaluate.report import MISSING
@@ -131,7 +132,8 @@ def sequences_of(object_name: str, folder: Path | None, split: str = "test") -> 
 
         return bundled_sequences(object_name)
     split_folder = folder / object_name / split
-    paths = sorted((split_folder if split_folder.is_dir() else folder).glob(f"{object_name}_*.npz"))
+    source = split_folder if split_folder.is_dir() else folder
+    paths = sequence_files(source, f"{object_name}_*.npz")
     if not paths:
         raise ConfigError(
             f"data = {str(folder)!r} holds no {object_name}_*.npz, nor {object_name}/{split}/; "

@@ -16,6 +16,8 @@ from safetensors.torch import load_file, save_file
 
 from hoic.config_io import config_from_dict, config_to_dict
 from hoic.envs import EnvConfig
+from hoic.envs.action import action_size
+from hoic.envs.observation import observation_size
 from hoic.errors import HoicError
 from hoic.io_utils import atomic_path, write_text_atomic
 from hoic.train.checkpoint import latest_checkpoint, load_checkpoint, prefixed
@@ -118,7 +120,31 @@ def _read_meta(json_path: Path) -> dict[str, Any]:
         raise PolicyError(f"{json_path}: not valid JSON ({error})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise PolicyError(f"{json_path}: not a {FORMAT} file; export one with hoic policy export")
+    missing = [key for key in _META_KEYS if key not in meta]
+    if missing:
+        raise PolicyError(
+            f"{json_path}: the key {missing[0]!r} is missing; re-export the policy with "
+            "hoic policy export"
+        )
     return meta
+
+
+_META_KEYS = ("object", "env", "training", "observation_size", "action_size", "hidden", "log_std")
+"""The keys every policy description has."""
+
+
+def _check_sizes(meta: dict[str, Any], env: EnvConfig, json_path: Path) -> None:
+    """Refuses a description whose env settings do not give its network's sizes."""
+    for key, size in (
+        ("observation_size", observation_size(env.future_frames)),
+        ("action_size", action_size(env.action)),
+    ):
+        if meta[key] != size:
+            raise PolicyError(
+                f"{json_path}: {key} = {meta[key]} but its env settings give {size} "
+                "(env.future_frames, env.action.compensation); fix: restore the file's env "
+                "settings, or re-export the policy with hoic policy export"
+            )
 
 
 @dataclass
@@ -155,11 +181,11 @@ class Policy:
                 f"{tensor_path}: missing or corrupted policy weights ({error})"
             ) from None
         network.eval()
+        env = config_from_dict(EnvConfig, _with_fields_added_later(meta["env"], FIELDS_ADDED_LATER))
+        _check_sizes(meta, env, json_path)
         return cls(
             object_name=meta["object"],
-            env_config=config_from_dict(
-                EnvConfig, _with_fields_added_later(meta["env"], FIELDS_ADDED_LATER)
-            ),
+            env_config=env,
             meta=meta,
             network=network,
             normalizer_mean=mean.numpy(),

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from hoic.config_io import config_from_dict, config_to_dict
-from hoic.data.io import load_sequence
+from hoic.data.io import load_sequence, sequence_files
 from hoic.data.sequence import Sequence
 from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.errors import ConfigError, SequenceError
@@ -76,7 +76,7 @@ def load_training_data(object_name: str, data: str | os.PathLike[str]) -> list[S
     if path.is_file():
         files = [path]
     elif path.is_dir():
-        files = sorted(path.glob("*.npz"))
+        files = sequence_files(path)
     else:
         raise SequenceError("--data", f"{path} does not exist", "pass a folder of .npz sequences")
     if not files:
