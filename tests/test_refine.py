@@ -46,6 +46,33 @@ def _stream(policy: Policy, clip: Sequence, lookahead: int | None) -> tuple[list
     return frames + refiner.flush(), emitted_at
 
 
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        ({"obj_pos": np.array([0.1, np.nan, 0.8])}, r"obj_pos \(frame 3\): non-finite"),
+        ({"hand_joints": np.zeros(19)}, r"hand_joints \(frame 3\): has shape \(19,\)"),
+        ({"hand_root_quat": np.zeros(4)}, r"hand_root_quat \(frame 3\): quaternion .* norm 0"),
+        ({"hand_root_pos": np.array([100.0, 0.0, 700.0])}, r"looks like millimetres"),
+    ],
+    ids=["nan", "19 joints", "zero quaternion", "millimetres"],
+)
+def test_a_bad_streamed_frame_is_refused_and_the_stream_goes_on(
+    policy: Policy, clip: Sequence, change: dict, needle: str
+) -> None:
+    refiner = StreamingRefiner(policy, "box", hand_scale=clip.hand_scale)
+    frames = [refiner.push(frame_state(clip, t), index=t) for t in range(3)]
+    with pytest.raises(SequenceError, match=needle):
+        refiner.push(dataclasses.replace(frame_state(clip, 3), **change))
+    for index, order in ((2, "repeats or goes back"), (5, "skips frames")):
+        with pytest.raises(SequenceError, match=rf"index \(frame 3\): {index} {order}"):
+            refiner.push(frame_state(clip, 3), index=index)
+    frames += [refiner.push(frame_state(clip, t), index=t) for t in range(3, FRAMES)]
+    frames = [f for f in frames if f is not None] + refiner.flush()
+    offline = refine_sequence(policy, clip).sequence
+    streamed = np.array([f.state.obj_pos for f in frames])
+    np.testing.assert_array_equal(streamed, offline.obj_pos)
+
+
 @pytest.mark.parametrize("lookahead", [None, 8])
 def test_streaming_equals_offline(policy: Policy, clip: Sequence, lookahead: int | None) -> None:
     offline = refine_sequence(policy, clip).sequence

@@ -30,6 +30,8 @@ class SequenceError(HoicError):
     def __init__(self, field: str, problem: str, fix: str, frame: int | None = None) -> None:
         self.field = field
         self.frame = frame
+        self.problem = problem
+        self.fix = fix
         where = f"{field} (frame {frame})" if frame is not None else field
         super().__init__(f"{where}: {problem}. Fix: {fix}")
 

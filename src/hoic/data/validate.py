@@ -146,6 +146,39 @@ def validate_sequence(
     return sequence
 
 
+def validate_frame(frame: int, **poses: Any) -> tuple[dict[str, NDArray[np.float64]], list[str]]:
+    """Checks one frame's pose fields as `validate_sequence` checks a file's: each a float
+    array of its width (3, 4 or 20), finite, quaternions of unit norm (normalised), positions in
+    metres, finger angles within their ranges (clipped, with a message, when slightly outside).
+
+    Args:
+        frame: The frame's index, for the messages.
+        **poses: The five `POSE_FIELDS` of the frame, by name.
+
+    Returns:
+        The checked fields and the clip messages (empty when nothing was clipped).
+
+    Raises:
+        SequenceError: A field is missing, unknown or invalid (its ``frame`` is `frame`).
+    """
+    for name in (*POSE_FIELDS, *poses):
+        if name not in poses or name not in POSE_FIELDS:
+            problem = "is missing" if name not in poses else "is not a pose field"
+            raise SequenceError(name, problem, f"give exactly {', '.join(POSE_FIELDS)}", frame)
+    checked, clipped = {}, []
+    for name in POSE_FIELDS:
+        array = _as_array(name, poses[name])
+        width = POSE_WIDTHS[name]
+        if array.shape != (width,):
+            fix = _shape_fix(width).replace(" per frame", "")
+            raise SequenceError(name, f"has shape {array.shape}, expected ({width},)", fix, frame)
+        try:
+            checked[name] = _pose(name, name, array[None], 1, clipped)[0]
+        except SequenceError as error:
+            raise SequenceError(error.field, error.problem, error.fix, frame) from None
+    return checked, [message.replace("at frame 0", f"at frame {frame}") for message in clipped]
+
+
 def _check_format(value: Any) -> None:
     array = _as_array("format", value)
     if array.ndim != 0 or array.dtype.kind != "U" or array.item() != FORMAT:

@@ -3,11 +3,21 @@ look-ahead."""
 
 from __future__ import annotations
 
+import warnings
+
+import numpy as np
+
+from hoic.data.sequence import POSE_FIELDS
+from hoic.data.validate import validate_frame
 from hoic.envs.reference import ReferenceBuilder
-from hoic.errors import ConfigError
+from hoic.errors import ConfigError, SequenceError, SequenceWarning
 from hoic.policy import Policy
 from hoic.refine.control import ControlLoop, RefinedFrame, policy_actor
 from hoic.scene.state import HandObjectState
+
+_UNIT = 1e-12
+"""A quaternion whose norm is this close to 1 is used as given (normalising it again would
+change its last bits, and the stream would no longer equal the offline refinement)."""
 
 
 class StreamingRefiner:
@@ -72,13 +82,44 @@ class StreamingRefiner:
         """How often the simulation was put back on the input so far."""
         return self._loop.resets
 
-    def push(self, frame: HandObjectState) -> RefinedFrame | None:
-        """Adds the next tracked frame; returns the refined frame it completes, if any."""
+    def push(self, frame: HandObjectState, index: int | None = None) -> RefinedFrame | None:
+        """Adds the next tracked frame; returns the refined frame it completes, if any.
+
+        The frame is checked as a file's frames are (`hoic.data.validate.validate_frame`):
+        shapes, finite values, unit quaternions (normalised), metres, finger ranges (clipped
+        when slightly outside). A refused frame leaves the refiner as it was.
+
+        Args:
+            frame: The tracked pose.
+            index: The frame's index in the stream, if the tracker numbers its frames: it must
+                be the next one (frames are not reordered or repeated).
+
+        Raises:
+            SequenceError: The frame is invalid or out of order.
+            ConfigError: The stream was flushed.
+        """
         if self._flushed:
             raise ConfigError("push() after flush(); start a new StreamingRefiner")
         builder = self._builder
-        f = frame
-        builder.append(f.hand_root_pos, f.hand_root_quat, f.hand_joints, f.obj_pos, f.obj_quat)
+        expected = builder.num_frames
+        if index is not None and index != expected:
+            order = "repeats or goes back" if index < expected else "skips frames"
+            raise SequenceError(
+                "index",
+                f"{index} {order}: the next frame is {expected}",
+                "push every frame once, in order",
+                expected,
+            )
+        poses, clipped = validate_frame(
+            expected, **{name: getattr(frame, name) for name in POSE_FIELDS}
+        )
+        for message in clipped:
+            warnings.warn(message, SequenceWarning, stacklevel=2)
+        for name in ("hand_root_quat", "obj_quat"):  # a loaded file's frames are unit already:
+            given = np.asarray(getattr(frame, name), dtype=np.float64)  # keep them bit for bit
+            if abs(float(np.linalg.norm(given)) - 1.0) <= _UNIT:
+                poses[name] = given
+        builder.append(*(poses[name] for name in POSE_FIELDS))
         if builder.num_frames - 1 < self._emitted + self.lookahead:
             return None
         return self._next()
