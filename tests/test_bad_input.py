@@ -11,6 +11,7 @@ import shutil
 import zipfile
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -18,6 +19,7 @@ from hoic.cli import main
 from hoic.data import is_refined_sequence, load_sequence, save_sequence, sequence_files
 from hoic.data.bundled import bundled_sequences
 from hoic.policy.bundled_policies import resolve_policy
+from hoic.scene import build_scene
 
 
 @pytest.fixture(scope="module")
@@ -178,4 +180,16 @@ def test_outputs_of_the_wrong_kind_are_refused(
 ) -> None:
     args = [part.format(input=short_input, tmp=tmp_path) for part in command]
     _fails(args, capsys, needle)
+    assert not any(tmp_path.iterdir())
+
+
+def test_an_unstable_step_writes_no_log_file_into_the_working_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    scene = build_scene("box")
+    scene.data.qvel[0] = np.nan
+    with caplog.at_level(logging.DEBUG, logger="hoic.mujoco"):
+        mujoco.mj_step(scene.model, scene.data)
+    assert "simulation is unstable" in caplog.text
     assert not any(tmp_path.iterdir())

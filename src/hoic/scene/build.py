@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -212,6 +213,20 @@ def build_scene_spec(object_name: str, config: SceneConfig | None = None) -> muj
         AssetError: If the object is unknown.
     """
     return _build_spec(load_object(object_name), config or SceneConfig())
+
+
+_mujoco_logger = logging.getLogger("hoic.mujoco")
+
+
+def _log_mujoco_warning(text: str) -> None:
+    """MuJoCo's warnings (an unstable step, a full contact buffer) go to the ``hoic.mujoco``
+    logger: the env counts and handles them (`HOImitationEnv.sim_failures`), and MuJoCo's
+    default writes a ``MUJOCO_LOG.TXT`` into the working directory."""
+    _mujoco_logger.debug("%s", text)
+
+
+if mujoco.get_mju_user_warning() is None:  # leave an application's own handler alone
+    mujoco.set_mju_user_warning(_log_mujoco_warning)
 
 
 def build_scene(
