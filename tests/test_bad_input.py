@@ -7,7 +7,9 @@ import hashlib
 import io
 import json
 import logging
+import os
 import shutil
+import stat
 import zipfile
 from pathlib import Path
 
@@ -18,6 +20,7 @@ import pytest
 from hoic.cli import main
 from hoic.data import is_refined_sequence, load_sequence, save_sequence, sequence_files
 from hoic.data.bundled import bundled_sequences
+from hoic.io_utils import atomic_path, write_text_atomic
 from hoic.policy.bundled_policies import resolve_policy
 from hoic.scene import build_scene
 
@@ -193,3 +196,19 @@ def test_an_unstable_step_writes_no_log_file_into_the_working_directory(
         mujoco.mj_step(scene.model, scene.data)
     assert "simulation is unstable" in caplog.text
     assert not any(tmp_path.iterdir())
+
+
+def test_outputs_get_the_permissions_the_umask_gives_even_from_a_writer_that_sets_its_own(
+    tmp_path: Path,
+) -> None:
+    previous = os.umask(0o027)
+    try:
+        with atomic_path(tmp_path / "weights.bin") as tmp:
+            tmp.unlink()  # as safetensors does: a new file of mode 0600
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT, 0o600))
+        write_text_atomic(tmp_path / "notes.json", "{}")
+    finally:
+        os.umask(previous)
+    for name in ("weights.bin", "notes.json"):
+        assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o640
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["notes.json", "weights.bin"]
