@@ -153,6 +153,7 @@ def _demo(args: argparse.Namespace) -> None:
         frames=args.frames,
         video=not args.no_video,
         policies=args.policies,
+        progress=True,
     )
     results = run_demo(args.out, config)
     print(format_summary(results))

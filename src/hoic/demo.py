@@ -18,9 +18,11 @@ import multiprocessing
 import os
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
+
+from tqdm import tqdm
 
 from hoic.io_utils import write_text_atomic
 
@@ -47,6 +49,7 @@ class DemoConfig:
         iou_scale: Resolution of the IoU masks relative to the camera (as `hoic evaluate`).
         policies: A folder of ``OBJECT.safetensors`` + ``OBJECT.json`` policies to use instead
             of the bundled ones, or None.
+        progress: Show a progress bar (stderr) as the objects finish.
     """
 
     objects: tuple[str, ...] = DEMO_OBJECTS
@@ -55,6 +58,7 @@ class DemoConfig:
     video: bool = True
     iou_scale: float = 0.5
     policies: Path | None = None
+    progress: bool = False
 
 
 @dataclass(frozen=True)
@@ -146,18 +150,30 @@ def run_demo(out_dir: str | os.PathLike[str], config: DemoConfig | None = None) 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     workers = max(1, min(config.workers, len(config.objects)))
+    progress = tqdm(
+        total=len(config.objects), desc="demo", unit="object", disable=not config.progress
+    )
     if workers == 1:
-        results = [demo_object(name, out, config) for name in config.objects]
+        results = []
+        for name in config.objects:
+            results.append(demo_object(name, out, config))
+            progress.update()
     else:  # fresh interpreters: each worker makes its own OpenGL context
         # A short run first fills numba's on-disk cache, which the workers then load instead
         # of each compiling the simulation and audit kernels (about 30 s each on a fresh clone).
+        progress.set_postfix_str("compiling the kernels")
         with tempfile.TemporaryDirectory() as scratch:
             warm_up = dataclasses.replace(config, frames=WARM_UP_FRAMES, video=False)
             demo_object(config.objects[0], Path(scratch), warm_up)
+        progress.set_postfix_str(f"{len(config.objects)} objects in {workers} processes")
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
             futures = [pool.submit(demo_object, name, out, config) for name in config.objects]
+            for future in as_completed(futures):
+                progress.set_postfix_str(f"{future.result().object_name} done")
+                progress.update()
             results = [f.result() for f in futures]
+    progress.close()
     write_text_atomic(out / "summary.md", format_summary(results))
     summary = {
         r.object_name: {
