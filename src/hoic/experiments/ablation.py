@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
+from tqdm import tqdm
 
 from hoic.errors import ConfigError
 from hoic.evaluate.metrics import METRIC_KEYS
@@ -300,7 +301,8 @@ def evaluate_jobs(
     jobs: list[tuple[Path, Path, Path]], evaluation: EvaluationConfig, workers: int = 1
 ) -> Iterator[Columns]:
     """Refines and evaluates each (policy, test sequence, output folder) job as
-    `evaluate_policy` does, in parallel; yields each job's columns in order, as it finishes.
+    `evaluate_policy` does, in parallel; yields each job's columns in order, as it finishes,
+    with a progress bar on stderr.
 
     Args:
         jobs: The jobs; policies may differ between them.
@@ -308,14 +310,19 @@ def evaluate_jobs(
         workers: Worker processes, each evaluating one job at a time (1: in this process).
     """
     workers = max(1, min(workers, len(jobs)))
-    if workers == 1:
-        for job in jobs:
-            yield _evaluate_sequence(*job, evaluation)
-        return
-    # fresh interpreters: each worker makes its own OpenGL context
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=context) as pool:
-        yield from pool.map(_evaluate_sequence, *zip(*jobs, strict=True), [evaluation] * len(jobs))
+    with tqdm(total=len(jobs), desc="refine and evaluate", unit="sequence") as progress:
+        if workers == 1:
+            for job in jobs:
+                yield _evaluate_sequence(*job, evaluation)
+                progress.update()
+            return
+        # fresh interpreters: each worker makes its own OpenGL context
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            arguments = (*zip(*jobs, strict=True), [evaluation] * len(jobs))
+            for columns in pool.map(_evaluate_sequence, *arguments):
+                yield columns
+                progress.update()
 
 
 def _evaluate_sequence(
