@@ -75,7 +75,10 @@ GOOD_INPUT = {
     "hand_accel": 1.0,
     "object_accel": 2.0,
     "tip_err_mm": 6.0,
+    "obj_pos_err_mm": 4.0,
     "obj_iou": 0.6,
+    "ape_px": 4.0,
+    "resets_per_min": 0.0,
     "contact_support": None,  # kinematic columns have none
     "comp_share": None,
 }
@@ -85,9 +88,12 @@ GOOD_HOIC = {
     "hand_accel": 0.5,
     "object_accel": 1.0,
     "tip_err_mm": 5.0,
-    "obj_iou": 0.65,
+    "obj_pos_err_mm": 4.0,
+    "obj_iou": 0.585,
+    "ape_px": 4.4,
+    "resets_per_min": 2.0,
     "contact_support": 0.9,
-    "comp_share": 0.1,
+    "comp_share": 0.05,
 }
 
 
@@ -98,8 +104,13 @@ def test_check_targets_reads_a_metric_table() -> None:
     by_metric = {c.metric: c for c in checks}
     assert by_metric["hand_accel"].bound == pytest.approx(0.8)
     assert by_metric["object_accel"].bound == pytest.approx(1.6)
-    assert by_metric["penetration_mm"].bound == 0.9  # the input's, tighter than 1 mm
+    assert by_metric["obj_iou"].bound == pytest.approx(0.58)  # 0.02 below the input's
+    assert by_metric["ape_px"].bound == pytest.approx(4.4)
+    assert by_metric["penetration_mm"].bound == 0.5
     assert by_metric["tip_err_mm"].value == 5.0
+    worse = {"obj_iou": 0.579, "ape_px": 4.41, "resets_per_min": 2.01, "phys_ratio": 94.9}
+    checks = check_targets(_table({**GOOD_HOIC, **worse}, GOOD_INPUT))
+    assert {c.metric for c in checks if not c.met} == set(worse)
 
 
 def test_each_failed_target_is_reported() -> None:
@@ -128,9 +139,10 @@ def test_format_checks_is_a_markdown_table() -> None:
     assert lines[0] == "| target | refined | bound | met |"
     assert lines[1] == "|:---|---:|---:|:---:|"
     assert len(lines) == 2 + len(TARGETS)
-    assert "| phys_ratio ≥ 90 | 95 | 90 | yes |" in lines
-    assert "| penetration_mm ≤ 1 and < input | 0.3 | 0.9 | yes |" in lines
-    assert "| comp_share ≤ 0.2 | 3.13 | 0.2 | no |" in lines
+    assert "| phys_ratio ≥ 95 | 95 | 95 | yes |" in lines
+    assert "| penetration_mm ≤ 0.5 | 0.3 | 0.5 | yes |" in lines
+    assert "| comp_share ≤ 0.05 | 3.13 | 0.05 | no |" in lines
     assert "| hand_accel ≤ 0.8 × input | 0.5 | 0.8 | yes |" in lines
+    assert "| obj_iou ≥ input − 0.02 | 0.585 | 0.58 | yes |" in lines
     missing = format_checks([Target("obj_iou", True, relative=1.0).check(math.nan, math.nan)])
     assert missing.splitlines()[2] == "| obj_iou ≥ input | — | — | no |"

@@ -119,7 +119,9 @@ def demo_object(object_name: str, out_dir: Path, config: DemoConfig) -> ObjectDe
     result = evaluate_refinement(source, refined.sequence, folder, evaluation)
     files += result.files
     metrics = result.table.to_json()["metrics"]
-    checks = check_targets(metrics)
+    minutes = source.num_frames / source.fps / 60.0
+    resets = {"resets_per_min": {"hoic": refined.num_resets / minutes, "input": 0.0}}
+    checks = check_targets({**metrics, **resets})
     targets = format_checks(checks)
     write_text_atomic(folder / "targets.md", targets + "\n")
     files.append(folder / "targets.md")

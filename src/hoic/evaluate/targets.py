@@ -1,9 +1,10 @@
 """The acceptance targets of a refinement, checked against its kinematic input.
 
 A refinement should be physically real (the paper's Phys. ratio, little penetration, smoother
-than the input), no less accurate than its input against ground truth, and carried by its
-contacts rather than by the compensation wrench. `check_targets` reads the ``metrics`` mapping of
-`MetricTable.to_json` (``{metric: {column: value}}``), as ``metrics.json`` holds it.
+than the input), as accurate as its input against ground truth (fingertips, object position,
+IoU, APE), rarely put back on the input, and carried by its contacts rather than by the
+compensation wrench. `check_targets` reads the ``metrics`` mapping of `MetricTable.to_json`
+(``{metric: {column: value}}``), as ``metrics.json`` holds it, plus ``resets_per_min``.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class TargetCheck:
 
 @dataclass(frozen=True)
 class Target:
-    """A bound on one metric: ``value <op> max/min(absolute, relative × input)``.
+    """A bound on one metric: ``value <op> max/min(absolute, relative × input + offset)``.
 
     Attributes:
         metric: The metric key.
@@ -42,6 +43,7 @@ class Target:
         absolute: A fixed bound, or None.
         relative: A multiple of the input's value, or None.
         strict_relative: Whether the relative bound is strict (``<``/``>``).
+        offset: Added to the relative bound (e.g. −0.02: IoU at most 0.02 below the input's).
     """
 
     metric: str
@@ -49,6 +51,7 @@ class Target:
     absolute: float | None = None
     relative: float | None = None
     strict_relative: bool = False
+    offset: float = 0.0
 
     def rule(self) -> str:
         """The target in words, e.g. ``≤ 1 and < input``."""
@@ -60,7 +63,8 @@ class Target:
             op = op if self.strict_relative else op + "="
             op = {"<=": "≤", ">=": "≥"}.get(op, op)
             scale = "" if self.relative == 1.0 else f"{self.relative:g} × "
-            parts.append(f"{op} {scale}input")
+            shift = "" if not self.offset else f" {'+−'[self.offset < 0]} {abs(self.offset):g}"
+            parts.append(f"{op} {scale}input{shift}")
         return " and ".join(parts)
 
     def check(self, value: float, reference: float) -> TargetCheck:
@@ -73,7 +77,7 @@ class Target:
                 value >= self.absolute if self.higher_is_better else value <= self.absolute
             )
         if self.relative is not None:
-            bound = self.relative * reference
+            bound = self.relative * reference + self.offset
             bounds.append(bound)
             if not math.isfinite(bound):
                 met = False
@@ -86,18 +90,20 @@ class Target:
 
 
 TARGETS: tuple[Target, ...] = (
-    Target("phys_ratio", higher_is_better=True, absolute=90.0),
-    Target(
-        "penetration_mm", higher_is_better=False, absolute=1.0, relative=1.0, strict_relative=True
-    ),
+    Target("tip_err_mm", higher_is_better=False, relative=1.0),
+    Target("obj_pos_err_mm", higher_is_better=False, relative=1.0),
+    Target("obj_iou", higher_is_better=True, relative=1.0, offset=-0.02),
+    Target("ape_px", higher_is_better=False, relative=1.1),
+    Target("resets_per_min", higher_is_better=False, absolute=2.0),
+    Target("phys_ratio", higher_is_better=True, absolute=95.0),
+    Target("penetration_mm", higher_is_better=False, absolute=0.5),
+    Target("contact_support", higher_is_better=True, absolute=0.9),
+    Target("comp_share", higher_is_better=False, absolute=0.05),
     Target("hand_accel", higher_is_better=False, relative=0.8),
     Target("object_accel", higher_is_better=False, relative=0.8),
-    Target("tip_err_mm", higher_is_better=False, relative=1.0),
-    Target("obj_iou", higher_is_better=True, relative=1.0),
-    Target("contact_support", higher_is_better=True, absolute=0.8),
-    Target("comp_share", higher_is_better=False, absolute=0.2),
 )
-"""The targets of a refinement on a test sequence against its kinematic input."""
+"""The targets of a refinement on a test sequence against its kinematic input: as accurate as
+the input, at most 2 resets a minute, and physical."""
 
 
 def check_targets(
