@@ -16,9 +16,11 @@ import json
 import math
 import os
 import platform
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from hoic.envs import EnvConfig
 from hoic.io_utils import write_text_atomic
 from hoic.policy import Policy, export_policy
 
@@ -31,6 +33,7 @@ CARD_METRICS = (
     ("hand_accel", "Hand acceleration (m/s²) ↓", "{:.2f}"),
     ("object_accel", "Object acceleration (m/s²) ↓", "{:.2f}"),
     ("tip_err_mm", "Fingertip error (mm) ↓", "{:.2f}"),
+    ("obj_pos_err_mm", "Object position error (mm) ↓", "{:.2f}"),
     ("obj_iou", "Object IoU ↑", "{:.3f}"),
     ("ape_px", "APE (px) ↓", "{:.2f}"),
     ("contact_support", "Contact support ↑", "{:.3f}"),
@@ -117,6 +120,67 @@ def _figure_rows(table2: dict[str, Any]) -> list[str]:
     return rows
 
 
+def _design(env: EnvConfig, schedule: Callable[[str], str]) -> list[str]:
+    """The env settings that make the policies' design, as Markdown list items."""
+    hand, scene, action, reward = env.scene.hand, env.scene, env.action, env.reward
+    gains = ", ".join(
+        f"{part} {g.kp:g} / {g.kd:g}"
+        for part, g in (
+            ("root", hand.slide_gains),
+            ("wrist", hand.wrist_gains),
+            ("fingers", hand.finger_gains),
+        )
+    )
+    contact = hand.contact
+    if action.compensation:
+        wrench = (
+            f"on, scale {action.force_scale} N and {action.torque_scale} N·m per unit, decaying "
+            f"linearly to {env.curriculum.compensation_floor:g} between iterations "
+            f"{schedule('compensation_start')} and {schedule('compensation_end')}"
+        )
+    else:
+        wrench = "none (26-dimensional action: the fingers alone carry the object)"
+    fingers = env.finger_window
+    targets = "one frame ahead plus the damping lead" if action.lead_targets else "frame"
+    curriculum = env.curriculum
+    hand_kernels = (
+        f"finger angles {curriculum.k_pose0:g} /rad, hand points {curriculum.k_joint0:g} /m, "
+        f"orientations {curriculum.k_orient0:g} /rad"
+    )
+    if curriculum.hand_rate > 0:
+        hand_kernels += f" decaying at {curriculum.hand_rate:g} per iteration"
+    if action.compensation:
+        physics = (
+            f"- physics reward: `{env.physics.model.name.lower()}` contact model, "
+            f"`{env.physics.bound.name.lower()}` bound, reward form `{reward.form.name.lower()}`;"
+        )
+    else:
+        physics = "- physics reward: none needed (no wrench to explain: r_phys ≡ 1);"
+    return [
+        f"- servos (kp / kd): {gains}; {scene.cone.name.lower()} friction cones, impratio "
+        f"{scene.impratio:g}, condim {contact.condim}, friction {contact.friction[0]:g}; "
+        f"{env.policy_frequency * env.substeps:g} Hz ({env.substeps} substeps);",
+        f"- PD targets: the reference {targets}, grip prior {action.grip:g} rad, residuals "
+        f"±{action.root_position_scale:g} m, "
+        f"±{action.root_rotation_scale:g} rad (root) and {action.finger_range_factor:g} × the "
+        "finger half-ranges;",
+        f"- compensation wrench: {wrench};",
+        f"- reference: the input smoothed over {env.smoothing_window} frames (finger angles over "
+        f"{fingers}); a stream waits {env.smoothing_delay} frames for it;",
+        physics,
+        f"- kernels: {hand_kernels}, object {reward.k_opos:g} /m and {reward.k_orot:g} /rad, "
+        f"object in the hand weighted {reward.w_orel:g};",
+        *(
+            [
+                f"- training terminations tightened to {curriculum.termination_factor:g} × "
+                f"over {curriculum.termination_end} iterations (refinement keeps the defaults);"
+            ]
+            if curriculum.termination_end > 0
+            else []
+        ),
+    ]
+
+
 def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, Any] | None) -> str:
     """The model card of the bundled policies (Markdown)."""
     env = next(iter(policies.values())).env_config
@@ -131,9 +195,9 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         "# Bundled policies: model card",
         "",
         "One imitation policy per object, trained with `hoic train` (PPO) in MuJoCo to drive the "
-        "26-DoF capsule hand (PD targets) and a compensation wrench on the object so that the "
-        "simulation follows a kinematic hand–object tracking sequence. `hoic refine`, "
-        "`hoic demo` and `hoic experiment table2` use them.",
+        "26-DoF capsule hand (residuals on its PD targets) so that the simulation follows a "
+        "kinematic hand–object tracking sequence. `hoic refine`, `hoic demo` and "
+        "`hoic experiment table2` use them.",
         "",
         "**Inputs:** `hoic.sequence/1` tracking of the named object at 30 fps. **Output:** the "
         "simulated motion. Each policy is trained for one object mesh; other objects need a "
@@ -148,18 +212,12 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         "",
         *_training_rows(policies, benchmark),
         "",
-        "Configuration (the `TrainConfig` defaults unless named; the full env configuration is "
-        "in each `OBJECT.json`):",
+        "Configuration (`hoic train --preset fidelity`, docs/fidelity.md; the full env "
+        "configuration is in each `OBJECT.json`):",
         "",
-        f"- physics reward: `{env.physics.model.name.lower()}` contact model, "
-        f"`{env.physics.bound.name.lower()}` bound, reward form `{env.reward.form.name.lower()}`;",
-        f"- compensation: on, scale {env.action.force_scale} N and {env.action.torque_scale} N·m "
-        f"per unit, decaying linearly to {env.curriculum.compensation_floor:g} between "
-        f"iterations {schedule('compensation_start')} and {schedule('compensation_end')};",
-        "- reward curriculum: the authors' schedule compressed into each run (horizon "
-        f"{schedule('horizon')} iterations);",
+        *_design(env, schedule),
         f"- policy: MLP {meta['hidden']}, log σ {meta['log_std']}, {env.future_frames} future "
-        f"frames observed, {env.policy_frequency:g} Hz, {env.substeps} substeps.",
+        f"frames observed, {env.policy_frequency:g} Hz.",
         "",
     ]
     if table2 is not None:
@@ -177,15 +235,15 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         "",
         "```",
         "hoic data benchmark --out BENCH",
-        "hoic train --object box --data BENCH/box/train --out RUN --config CONFIG.json",
+        "hoic train --object box --data BENCH/box/train --preset fidelity --out RUN",
         "hoic policy export RUN --out box",
         "hoic experiment table2 --data BENCH --out DIR",
         "```",
         "",
-        "`CONFIG.json` sets `envs_per_worker` to 10 (20 hand sizes in the split), the samples, "
-        "and the compressed reward curriculum (`env.curriculum.horizon`, `phys_rate`, "
-        '`hand_rate`) given in each policy\'s JSON. A policy trained further ("trained as" '
-        "above) continues that run with `hoic train --resume --samples N --out RUN ...`.",
+        "The preset (`hoic/train/presets/fidelity.json`) sets the design above, 1.5 M samples "
+        "and `envs_per_worker` 10 (20 hand sizes in the split). A policy trained further "
+        '("trained as" above) continues its run with `hoic train --resume --samples N --out '
+        "RUN ...`.",
         "",
     ]
     return "\n".join(lines)
