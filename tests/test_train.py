@@ -5,6 +5,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -339,3 +343,45 @@ def test_compiled_policy_forward_matches_pytorch() -> None:
         np.testing.assert_allclose(
             compiled(x), policy(torch.from_numpy(x)).numpy(), rtol=1e-5, atol=1e-5
         )
+
+
+def test_sigterm_checkpoints_the_last_iteration_and_the_run_resumes_bit_for_bit(
+    data_dir: Path, tmp_path: Path
+) -> None:
+    from hoic.cli import main
+
+    endless = dataclasses.replace(
+        TINY, samples=120 * 1000, checkpoint_every=100, compensation_decay=None
+    )
+    config_file = tmp_path / "tiny.json"
+    config_file.write_text(json.dumps(config_to_dict(endless)))
+    run = tmp_path / "run"
+    common = ["train", "--object", "box", "--data", str(data_dir), "--out", str(run)]
+    hoic = Path(sys.executable).parent / "hoic"
+    process = subprocess.Popen(
+        [hoic, *common, "--config", str(config_file)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
+    progress = run / "progress.csv"
+    deadline = time.monotonic() + 300
+    while not progress.exists() or len(progress.read_text().splitlines()) < 3:
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=300)
+    assert process.returncode == 128 + signal.SIGTERM, err
+    assert "interrupted by SIGTERM" in err and "--resume" in err and "Traceback" not in err
+    done = len(progress.read_text().splitlines()) - 1
+    assert latest_checkpoint(run).name == f"iter_{done:06d}"  # not the 100th: the last one
+    samples = 120 * (done + 1)
+    assert main([*common, "--resume", "--samples", str(samples)]) == 0
+    straight = train(
+        "box", data_dir, tmp_path / "straight", endless.extended(samples), progress=False
+    )
+    assert straight.iterations == done + 1
+    a, b = _final_policy(tmp_path / "straight"), _final_policy(run)
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)

@@ -76,7 +76,7 @@ def test_ray_backend_trains_on_a_cluster_of_two_nodes(
     run = tmp_path / "run"
     result = train("box", data, run, config, progress=False)
 
-    assert (result.iterations, result.samples, result.interrupted) == (2, 800, False)
+    assert (result.iterations, result.samples, result.interrupted) == (2, 800, None)
     with open(run / "progress.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     assert [int(r["iteration"]) for r in rows] == [1, 2]

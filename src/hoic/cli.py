@@ -294,12 +294,26 @@ def _train(args: argparse.Namespace) -> None:
     def announce(run: Path) -> None:
         print(f"run folder: {run}; progress.csv and TensorBoard logs: tensorboard --logdir {run}")
 
+    if args.resume:
+        from hoic.train.checkpoint import latest_checkpoint
+
+        last = latest_checkpoint(args.out)
+        if last is not None:
+            print(f"resuming from {last} (a later, unfinished iteration is collected anew)")
     result = train(args.object, args.data, args.out, config, resume=args.resume, on_start=announce)
-    state = "interrupted" if result.interrupted else "done"
+    if result.interrupted is None:
+        print(
+            f"done: {result.iterations} iterations, {result.samples:,} samples; "
+            f"checkpoint {result.checkpoint}"
+        )
+        return
     print(
-        f"{state}: {result.iterations} iterations, {result.samples:,} samples; "
-        f"checkpoint {result.checkpoint}"
+        f"interrupted by {result.interrupted.name} after {result.iterations} iterations "
+        f"({result.samples:,} samples); checkpoint {result.checkpoint}; continue with: hoic "
+        f"train --object {args.object} --data {args.data} --out {args.out} --resume",
+        file=sys.stderr,
     )
+    raise SystemExit(128 + int(result.interrupted))
 
 
 def _policy_export(args: argparse.Namespace) -> None:

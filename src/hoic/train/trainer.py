@@ -7,6 +7,8 @@ import json
 import logging
 import math
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -147,14 +149,15 @@ class TrainResult:
         iterations: Iterations completed (in total, across resumes).
         samples: Transitions trained on (in total).
         checkpoint: The last checkpoint written.
-        interrupted: Whether Ctrl-C stopped it.
+        interrupted: The signal that stopped it (SIGINT: Ctrl-C; SIGTERM: what ``timeout``,
+            schedulers and container stops send), or None when it finished.
     """
 
     run_dir: Path
     iterations: int
     samples: int
     checkpoint: Path | None
-    interrupted: bool
+    interrupted: signal.Signals | None
 
 
 def _start_run(run_dir: Path, config: TrainConfig, object_name: str) -> None:
@@ -541,8 +544,9 @@ def train_env(
         dynamic_ncols=True,
     )
     checkpoint: Path | None = latest_checkpoint(run_dir)
-    interrupted = False
+    interrupted: signal.Signals | None = None
     pool: WorkerPool | None = None
+    previous = _stop_on_sigterm()
     try:
         pool = start_pool(make_env, config)
         while trainer.samples < config.samples:
@@ -554,10 +558,17 @@ def train_env(
             )
             if trainer.iteration % config.checkpoint_every == 0:
                 checkpoint = trainer.save()
-    except KeyboardInterrupt:
-        interrupted = True
-        logger.warning("interrupted: saving a checkpoint of iteration %d", trainer.iteration)
+    except (KeyboardInterrupt, _TerminationError) as stop:
+        interrupted = signal.SIGTERM if isinstance(stop, _TerminationError) else signal.SIGINT
+        logger.warning(
+            "%s: saving a checkpoint of iteration %d (the unfinished iteration's samples are "
+            "not kept)",
+            interrupted.name,
+            trainer.iteration,
+        )
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
         if pool is not None:
             pool.close()
         bar.close()
@@ -565,6 +576,22 @@ def train_env(
     if checkpoint is None or checkpoint.name != f"iter_{trainer.iteration:06d}":
         checkpoint = trainer.save()
     return TrainResult(run_dir, trainer.iteration, trainer.samples, checkpoint, interrupted)
+
+
+class _TerminationError(BaseException):
+    """SIGTERM arrived during training."""
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise _TerminationError
+
+
+def _stop_on_sigterm() -> Any:
+    """Makes SIGTERM stop training as Ctrl-C does (with a checkpoint); returns the handler it
+    replaced, or None when not in the main thread (where Python cannot set handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 def _log(writer: Any, run_dir: Path, trainer: Trainer, stats: dict[str, float]) -> None:

@@ -37,7 +37,8 @@ class WorkerPool(Protocol):
 
 def _serve(connection: Connection, args: tuple[Any, ...]) -> None:
     """A local worker process: builds its `RolloutWorker` and answers collect requests."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the learner's to handle
+    for stop in (signal.SIGINT, signal.SIGTERM):  # the learner's to handle: it stops the workers
+        signal.signal(stop, signal.SIG_IGN)
     try:
         worker = RolloutWorker(*args)
         connection.send(("ready", None))
