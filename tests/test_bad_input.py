@@ -16,6 +16,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+import trimesh
 
 from hoic.cli import main
 from hoic.data import is_refined_sequence, load_sequence, save_sequence, sequence_files
@@ -212,3 +213,30 @@ def test_outputs_get_the_permissions_the_umask_gives_even_from_a_writer_that_set
     for name in ("weights.bin", "notes.json"):
         assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o640
     assert sorted(path.name for path in tmp_path.iterdir()) == ["notes.json", "weights.bin"]
+
+
+@pytest.mark.parametrize(
+    ("mesh", "flags", "needles"),
+    [
+        (trimesh.creation.box((0.05, 0.05, 1e-12)), [], ("thick", "at least 0.5 mm")),
+        (
+            trimesh.creation.icosphere(subdivisions=2, radius=0.03),
+            ["--max-faces", "100"],
+            ("320 faces", "--max-faces"),
+        ),
+    ],
+    ids=["a sheet 1e-9 mm thick", "more faces than allowed"],
+)
+def test_meshes_that_would_crash_or_cost_too_much_are_refused(
+    mesh: trimesh.Trimesh,
+    flags: list[str],
+    needles: tuple[str, ...],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    path = tmp_path / "part.stl"
+    mesh.export(path)
+    before = _digest(tmp_path)
+    args = ["assets", "import", str(path), "--name", "part", "--mass", "0.1", *flags]
+    _fails(args, capsys, "part.stl", *needles)
+    assert _digest(tmp_path) == before  # nothing imported

@@ -55,7 +55,12 @@ def _assets_import(args: argparse.Namespace) -> None:
     from hoic.assets.importer import import_mesh
 
     result = import_mesh(
-        args.mesh, name=args.name, mass=args.mass, scale=args.scale, units=args.units
+        args.mesh,
+        name=args.name,
+        mass=args.mass,
+        scale=args.scale,
+        units=args.units,
+        max_faces=args.max_faces,
     )
     asset = result.asset
     extents_mm = " × ".join(f"{1000 * e:.1f}" for e in asset.extents)
@@ -217,12 +222,13 @@ def _check_output(
 
 def _refine(args: argparse.Namespace) -> None:
     from hoic.data import is_refined_sequence, load_sequence, save_sequence
+
+    _check_output(args.out, [args.input], args.overwrite, is_refined_sequence)
+    sequence = load_sequence(args.input)  # a bad input is reported before the slow imports
     from hoic.policy import Policy
     from hoic.policy.bundled_policies import resolve_policy
     from hoic.refine import pd_tracking, refine_sequence
 
-    _check_output(args.out, [args.input], args.overwrite, is_refined_sequence)
-    sequence = load_sequence(args.input)
     if args.pd_only:
         refined = pd_tracking(sequence, progress=True)
     else:
@@ -419,6 +425,12 @@ def _build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--scale", type=_positive_float, default=1.0, help="uniform scale after units")
     imp.add_argument(
         "--units", choices=("m", "mm"), default="m", help="length unit of the mesh file"
+    )
+    imp.add_argument(
+        "--max-faces",
+        type=_positive_int,
+        default=200_000,
+        help="refuse meshes with more faces (default 200,000; decimate large scans first)",
     )
     add(assets_commands, "list", _assets_list, "list built-in and imported objects")
 

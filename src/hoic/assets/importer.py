@@ -44,6 +44,12 @@ MAX_EXTENT = 1.0
 """Largest accepted extent of an object (m)."""
 MIN_EXTENT = 0.005
 """Smallest accepted largest extent of an object (m)."""
+MIN_THICKNESS = 0.0005
+"""Smallest accepted thickness (m): the shortest side of the mesh's oriented bounding box.
+Thinner solids are below what the contacts resolve (MuJoCo fails on the convex parts)."""
+MAX_FACES = 200_000
+"""Default face limit of an import: CoACD's decomposition grows with the faces (a 2 M-face mesh
+takes minutes and gigabytes)."""
 
 _NAME_PATTERN = re.compile(r"[a-z0-9_]{1,64}")
 
@@ -70,6 +76,7 @@ def import_mesh(
     scale: float = 1.0,
     units: str = "m",
     config: DecompositionConfig = DecompositionConfig(),  # noqa: B008 (frozen dataclass)
+    max_faces: int = MAX_FACES,
 ) -> ImportResult:
     """Imports a mesh file as an object, replacing an imported object of the same name.
 
@@ -84,13 +91,14 @@ def import_mesh(
         scale: Uniform scale applied after the unit conversion (-).
         units: Unit of the file's coordinates, ``"m"`` or ``"mm"``.
         config: Decomposition parameters.
+        max_faces: Refuse a mesh with more faces than this (decimate it first, or raise it).
 
     Returns:
         The object, whether the decomposition was a cache hit, and the object's folder.
 
     Raises:
         AssetError: If an argument is invalid, the file cannot be read, the mesh has an
-            implausible size or is not watertight after repair.
+            implausible size or thickness, too many faces, or is not watertight after repair.
     """
     _check_name(name)
     mass = _check_positive("mass", mass, "kg", "give the object's mass in kilograms, e.g. 0.05")
@@ -103,6 +111,13 @@ def import_mesh(
     source = Path(path)
     source_bytes = _read_source(source)
     mesh = _load_mesh(source)
+    if len(mesh.faces) > max_faces:
+        raise AssetError(
+            f"{source.name}: {len(mesh.faces):,} faces, more than {max_faces:,}; the convex "
+            "decomposition would take minutes and gigabytes. Fix: decimate the mesh (e.g. "
+            "Blender's Decimate modifier, or trimesh's simplify_quadric_decimation), or pass "
+            "--max-faces to accept it."
+        )
     mesh.apply_scale(UNITS[units] * scale)
     _check_size(mesh, source, units)
     repair_mesh(mesh)
@@ -286,6 +301,13 @@ def _check_size(mesh: trimesh.Trimesh, path: Path, units: str) -> None:
             fix = "pass --scale so that the largest extent lies between 5 mm and 1 m"
         raise AssetError(
             f"{path.name}: {measured}, less than {MIN_EXTENT * 1000:g} mm. Fix: {fix}."
+        )
+    thickness = float(mesh.bounding_box_oriented.extents.min())
+    if thickness < MIN_THICKNESS:
+        raise AssetError(
+            f"{path.name}: it is {thickness * 1000:.3g} mm thick, less than "
+            f"{MIN_THICKNESS * 1000:g} mm, too thin to collide with. Fix: give the solid a "
+            f"thickness of at least {MIN_THICKNESS * 1000:g} mm (a sheet as a thin box)."
         )
 
 
