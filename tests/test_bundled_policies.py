@@ -17,6 +17,7 @@ from hoic.policy.bundled_policies import (
     resolve_policy,
 )
 from hoic.policy.io import _with_fields_added_later
+from hoic.train.trainer import preset_config
 
 SHIPPED = ("box", "bottle", "banana")
 MAX_BYTES = 10 * 1024 * 1024
@@ -30,8 +31,9 @@ def test_every_bundled_object_has_a_loadable_policy_of_at_most_10_mb(name: str) 
     assert policy.object_name == name
     training = policy.meta["training"]
     assert training["samples"] >= 1_000_000 and training["git_commit"]
-    # trained down to no compensation: refinement runs without the wrench
-    assert policy.env_config.curriculum.compensation_factor(policy.curriculum_iteration) == 0.0
+    # the fidelity design: no compensation wrench at all, the preset's env exactly
+    assert not policy.env_config.action.compensation
+    assert policy.env_config == preset_config("fidelity").run_env
     assert resolve_policy(name) == base
     card = (base.parent / "MODEL_CARD.md").read_text(encoding="utf-8")
     assert f"| {name} |" in card and f"{training['samples']:,}" in card
