@@ -243,7 +243,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     from hoic.data import load_sequence
     from hoic.evaluate.runner import EvaluationConfig, evaluate_refinement
 
-    config = EvaluationConfig(baselines=args.baselines, video=not args.no_video)
+    config = EvaluationConfig(baselines=args.baselines, video=not args.no_video, progress=True)
     config = replace(config, metrics=replace(config.metrics, iou_scale=args.iou_scale))
     result = evaluate_refinement(
         load_sequence(args.input), load_sequence(args.refined), args.out, config

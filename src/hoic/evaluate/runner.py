@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,12 +40,15 @@ class EvaluationConfig:
         metrics: The metric settings (IoU rendering and its resolution, the audit).
         smoothing: The smoothing baseline's settings.
         video: Write ``compare.mp4``: the input and the refinement side by side.
+        progress: Say each stage on stderr, with progress bars for the PD baseline and the
+            video (the metrics' rendering takes minutes on a long sequence).
     """
 
     baselines: bool = False
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
     video: bool = True
+    progress: bool = False
 
 
 @dataclass(frozen=True)
@@ -140,10 +144,12 @@ def evaluate_refinement(
     if config.baselines:
         from hoic.refine import pd_tracking
 
+        _stage(config, "the baselines (smoothing, PD tracking)")
         sequences["smoothing"] = smooth_and_push_out(kinematic, config.smoothing)
-        sequences["pd_only"] = pd_tracking(kinematic).sequence
+        sequences["pd_only"] = pd_tracking(kinematic, progress=config.progress).sequence
     sequences["hoic"] = refined
     logger.info("evaluating %s", ", ".join(sequences))
+    _stage(config, f"metrics of {', '.join(sequences)} (IoU silhouettes, physics audit)")
     if truth is None:
         evaluations = {c: evaluate_sequence(s, None, config.metrics) for c, s in sequences.items()}
     else:
@@ -167,7 +173,18 @@ def evaluate_refinement(
     if config.video:
         from hoic.render.video import render_comparison
 
+        _stage(config, "compare.mp4")
         files.append(
-            render_comparison([kinematic, refined], out / "compare.mp4", ["input", "hoic"])
+            render_comparison(
+                [kinematic, refined],
+                out / "compare.mp4",
+                ["input", "hoic"],
+                progress=config.progress,
+            )
         )
     return EvaluationResult(table, evaluations, sequences, files)
+
+
+def _stage(config: EvaluationConfig, what: str) -> None:
+    if config.progress:
+        print(f"evaluate: {what}", file=sys.stderr, flush=True)
