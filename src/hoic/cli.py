@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import os
 import sys
 import warnings
@@ -16,29 +15,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hoic import __version__
+from hoic.cli_args import check_output, check_suffix, positive_float, positive_int
 from hoic.errors import HoicError
-
-
-def _positive_int(text: str) -> int:
-    """An argparse type: a whole number ≥ 1 (counts, sizes)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number; use one ≥ 1") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is invalid; use a whole number ≥ 1")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    """An argparse type: a finite number > 0 (durations, masses, scales)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number; use one > 0") from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f"{value} is invalid; use a finite number > 0")
-    return value
 
 
 def _assets_hand(args: argparse.Namespace) -> None:
@@ -132,7 +110,7 @@ def _data_plot(args: argparse.Namespace) -> None:
     from hoic.data import load_sequence
     from hoic.evaluate.plots import plot_trajectories
 
-    _check_suffix(args.out, ".png")
+    check_suffix(args.out, ".png")
     path = plot_trajectories(load_sequence(args.file), args.out)
     print(f"wrote {path}")
 
@@ -141,7 +119,7 @@ def _scene(args: argparse.Namespace) -> None:
     from hoic.render.offscreen import render_png
     from hoic.scene import build_scene
 
-    _check_suffix(args.png, ".png", "--png")
+    check_suffix(args.png, ".png", "--png")
     path = render_png(build_scene(args.object), args.png)
     print(f"wrote {path}")
 
@@ -189,41 +167,10 @@ def _audit(args: argparse.Namespace) -> None:
             print(f"wrote {path}")
 
 
-def _check_suffix(path: Path, suffix: str, flag: str = "--out") -> None:
-    """Refuses an output path that is a folder or does not end in `suffix`."""
-    from hoic.errors import ConfigError
-
-    if path.is_dir() or path.suffix.lower() != suffix:
-        what = "is a folder" if path.is_dir() else f"does not end in {suffix}"
-        raise ConfigError(f"{flag} {path} {what}; fix: name a {suffix} file, e.g. out{suffix}")
-
-
-def _check_output(
-    out: Path, inputs: Sequence[Path], overwrite: bool, ours: Callable[[Path], bool]
-) -> None:
-    """Refuses an output path that is one of the inputs, a folder, or an existing file that
-    `ours` does not recognise as this command's output (unless `overwrite`)."""
-    from hoic.errors import ConfigError
-
-    if out.is_dir():
-        raise ConfigError(f"--out {out} is a folder; fix: name the output file, e.g. {out}/x.npz")
-    for source in inputs:
-        if out.exists() and source.exists() and out.samefile(source):
-            raise ConfigError(
-                f"--out {out} is the input file: writing it would replace the input (and any "
-                "ground truth in it); fix: write the output to another path"
-            )
-    if out.exists() and not overwrite and not ours(out):
-        raise ConfigError(
-            f"--out {out} exists and is not an output of this command; fix: choose another "
-            "path, or pass --overwrite to replace it"
-        )
-
-
 def _refine(args: argparse.Namespace) -> None:
     from hoic.data import is_refined_sequence, load_sequence, save_sequence
 
-    _check_output(args.out, [args.input], args.overwrite, is_refined_sequence)
+    check_output(args.out, [args.input], args.overwrite, is_refined_sequence)
     sequence = load_sequence(args.input)  # a bad input is reported before the slow imports
     from hoic.policy import Policy
     from hoic.policy.bundled_policies import resolve_policy
@@ -267,7 +214,7 @@ def _render(args: argparse.Namespace) -> None:
         width=args.width, height=args.height, view=View(args.view), layout=Layout(args.layout)
     )
     out = args.out.with_suffix(".png") if args.png and not args.out.is_dir() else args.out
-    _check_suffix(out, ".png" if args.png else ".mp4")
+    check_suffix(out, ".png" if args.png else ".mp4")
     frames = parse_frame_range(args.frames) if args.frames else None
     sequences = [args.input, *args.compare]
     if args.png:
@@ -382,7 +329,7 @@ def _add_generation_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the run")
     parser.add_argument("--preset", default="default", choices=("light", "default", "heavy"))
     parser.add_argument(
-        "--workers", type=_positive_int, help="worker processes (default: all cores)"
+        "--workers", type=positive_int, help="worker processes (default: all cores)"
     )
     parser.add_argument("--out", required=True, type=Path, help="output folder")
     parser.add_argument(
@@ -421,14 +368,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     imp.add_argument("mesh", type=Path, help="mesh file (.obj, .stl, .ply)")
     imp.add_argument("--name", required=True, help="object name, e.g. mug (lowercase, digits, _)")
-    imp.add_argument("--mass", required=True, type=_positive_float, help="object mass in kg")
-    imp.add_argument("--scale", type=_positive_float, default=1.0, help="uniform scale after units")
+    imp.add_argument("--mass", required=True, type=positive_float, help="object mass in kg")
+    imp.add_argument("--scale", type=positive_float, default=1.0, help="uniform scale after units")
     imp.add_argument(
         "--units", choices=("m", "mm"), default="m", help="length unit of the mesh file"
     )
     imp.add_argument(
         "--max-faces",
-        type=_positive_int,
+        type=positive_int,
         default=200_000,
         help="refuse meshes with more faces (default 200,000; decimate large scans first)",
     )
@@ -448,9 +395,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     synth.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
     synth.add_argument("--split", required=True, choices=("train", "val", "test"))
-    synth.add_argument("--minutes", required=True, type=_positive_float, help="total length (min)")
+    synth.add_argument("--minutes", required=True, type=positive_float, help="total length (min)")
     synth.add_argument(
-        "--duration", type=_positive_float, default=60.0, help="length of each sequence (s)"
+        "--duration", type=positive_float, default=60.0, help="length of each sequence (s)"
     )
     _add_generation_options(synth)
     bench = add(
@@ -520,7 +467,7 @@ def _build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--no-video", action="store_true", help="skip compare.mp4")
     evaluate.add_argument(
         "--iou-scale",
-        type=_positive_float,
+        type=positive_float,
         default=0.5,
         help="IoU mask resolution relative to the camera",
     )
@@ -554,10 +501,10 @@ def _build_parser() -> argparse.ArgumentParser:
     render.add_argument("--frames", help="frames a:b (a to b - 1; default: all)")
     render.add_argument("--png", action="store_true", help="write a still strip PNG instead")
     render.add_argument(
-        "--count", type=_positive_int, default=5, help="frames in the strip (with --png)"
+        "--count", type=positive_int, default=5, help="frames in the strip (with --png)"
     )
-    render.add_argument("--width", type=_positive_int, default=640, help="panel width (px)")
-    render.add_argument("--height", type=_positive_int, default=480, help="panel height (px)")
+    render.add_argument("--width", type=positive_int, default=640, help="panel width (px)")
+    render.add_argument("--height", type=positive_int, default=480, help="panel height (px)")
 
     training = add(commands, "train", _train, "train an imitation policy with PPO")
     training.add_argument("--object", required=True, help="object name")
@@ -572,9 +519,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "without it, the authors' settings)",
     )
     training.add_argument(
-        "--samples", type=_positive_int, help="total transitions (default 2,000,000)"
+        "--samples", type=positive_int, help="total transitions (default 2,000,000)"
     )
-    training.add_argument("--workers", type=_positive_int, help="rollout workers (default 2)")
+    training.add_argument("--workers", type=positive_int, help="rollout workers (default 2)")
     training.add_argument("--out", type=Path, default=Path("runs/train"), help="run folder")
     training.add_argument("--resume", action="store_true", help="continue the run in --out")
     training.add_argument("--backend", choices=("local", "ray"), help="where workers run")
@@ -604,12 +551,12 @@ def _build_parser() -> argparse.ArgumentParser:
         ablation.add_argument("--object", default="box", help="object (default box)")
         ablation.add_argument(
             "--budget",
-            type=_positive_int,
+            type=positive_int,
             default=1_500_000,
             help="samples per run (default 1,500,000)",
         )
         ablation.add_argument(
-            "--workers", type=_positive_int, default=2, help="rollout workers (default 2)"
+            "--workers", type=positive_int, default=2, help="rollout workers (default 2)"
         )
         ablation.add_argument(
             "--data", type=Path, help="kinematic training clips (default: written)"
@@ -646,13 +593,13 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     table2.add_argument(
         "--iou-scale",
-        type=_positive_float,
+        type=positive_float,
         default=0.5,
         help="IoU mask resolution relative to the camera",
     )
     table2.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive_int,
         default=2,
         help="processes, one test sequence each (default 2)",
     )
@@ -674,11 +621,11 @@ def _build_parser() -> argparse.ArgumentParser:
         "--objects", default="box,bottle,banana", help="comma-separated objects (default all 3)"
     )
     ceiling.add_argument(
-        "--seconds", type=_positive_float, help="only the first SECONDS of each sequence"
+        "--seconds", type=positive_float, help="only the first SECONDS of each sequence"
     )
     ceiling.add_argument("--candidates", help="comma-separated candidates (default: all)")
     ceiling.add_argument("--modes", help="comma-separated oracles: pd, replay (default both)")
-    ceiling.add_argument("--workers", type=_positive_int, default=2, help="processes (default 2)")
+    ceiling.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
     ceiling.add_argument(
         "--out", type=Path, default=Path("runs/ceiling"), help="output folder (runs/ceiling)"
     )
@@ -689,10 +636,10 @@ def _build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", type=Path, default=Path("demo-output"), help="output folder")
     demo.add_argument("--objects", default="box,bottle,banana", help="comma-separated objects")
     demo.add_argument(
-        "--workers", type=_positive_int, default=3, help="worker processes (default 3)"
+        "--workers", type=positive_int, default=3, help="worker processes (default 3)"
     )
     demo.add_argument(
-        "--frames", type=_positive_int, help="only the first FRAMES frames of each sequence"
+        "--frames", type=positive_int, help="only the first FRAMES frames of each sequence"
     )
     demo.add_argument("--no-video", action="store_true", help="skip compare.mp4")
     demo.add_argument("--policies", type=Path, help="folder of OBJECT policies (default: bundled)")
