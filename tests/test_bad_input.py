@@ -21,6 +21,8 @@ import trimesh
 from hoic.cli import main
 from hoic.data import is_refined_sequence, load_sequence, save_sequence, sequence_files
 from hoic.data.bundled import bundled_sequences
+from hoic.data.validate import validate_sequence
+from hoic.errors import SequenceError
 from hoic.io_utils import atomic_path, write_text_atomic
 from hoic.policy.bundled_policies import resolve_policy
 from hoic.scene import build_scene
@@ -119,6 +121,22 @@ def test_a_header_that_declares_more_than_the_file_holds_is_refused(
                 data = header.getvalue() + bytes(100)
             out.writestr(info.filename, data)
     _fails(["data", "validate", str(forged)], capsys, "obj_pos", "declares shape", "corrupt")
+
+
+def test_a_sequence_longer_than_the_frame_limit_is_refused_before_it_is_read(
+    short_input: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    before = _digest(short_input.parent)
+    for command in (["data", "validate", str(short_input)], ["refine", "--pd-only"]):
+        if command[0] == "refine":
+            command += ["--input", str(short_input), "--out", str(tmp_path / "out.npz")]
+        _fails([*command, "--max-frames", "9"], capsys, "frames", "10 is more than", "--max-frames")
+    assert main(["data", "validate", str(short_input), "--max-frames", "10"]) == 0
+    with pytest.raises(
+        SequenceError, match=r"frames: 10 \(0.0 min at 30 Hz\) is more than the limit of 9"
+    ):
+        validate_sequence(load_sequence(short_input).to_arrays(), max_frames=9)  # in memory
+    assert _digest(short_input.parent) == before and not (tmp_path / "out.npz").exists()
 
 
 @pytest.mark.parametrize(

@@ -85,3 +85,29 @@ def test_evaluate_command_refuses_another_input(
     assert "refined frames" in capsys.readouterr().err
     with pytest.raises(SequenceError, match="refined object"):
         evaluate_refinement(clip, dataclasses.replace(refined, object="bottle"), tmp_path)
+
+
+def test_lost_frames_get_metrics_of_their_own(
+    untrained_box_policy: Path, clip: Sequence, tmp_path: Path
+) -> None:
+    valid = np.ones(FRAMES, dtype=bool)
+    valid[8:12] = False
+    lossy = dataclasses.replace(clip, valid=valid)
+    refined = refine_sequence(Policy.load(untrained_box_policy), lossy).sequence
+    config = EvaluationConfig(metrics=MetricsConfig(iou_scale=0.25), video=False)
+    result = evaluate_refinement(lossy, refined, tmp_path / "report", config)
+    report = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    for column in ("input", "hoic"):
+        frames = result.evaluations[column].frames
+        for key, values in (("tip_err_mm", frames.tip_err_mm), ("obj_iou", frames.obj_iou)):
+            assert report["lost_frames"][key][column] == pytest.approx(values[~valid].mean())
+            assert report["valid_frames"][key][column] == pytest.approx(values[valid].mean())
+        assert report["metrics"]["tip_err_mm"][column] == pytest.approx(frames.tip_err_mm.mean())
+        assert report["lost_frames"]["hand_accel"][column] is None  # a whole sequence's
+    everything = result.evaluations["hoic"].summary_over(np.ones(FRAMES, dtype=bool))
+    summary = result.evaluations["hoic"].summary
+    for key in METRIC_KEYS:
+        if not key.endswith("accel"):
+            assert everything[key] == pytest.approx(summary[key]), key
+    markdown = (tmp_path / "report" / "table.md").read_text()
+    assert "## The 20 valid frames of 24" in markdown and "## The 4 lost frames of 24" in markdown

@@ -131,7 +131,8 @@ def test_refinement_uses_the_policys_own_future_frames(tmp_path: Path) -> None:
         export_policy(run, tmp_path / f"policy{n}")
         policy = Policy.load(tmp_path / f"policy{n}")
         assert policy.env_config.future_frames == n
-        assert StreamingRefiner(policy, "box").lookahead == max(n, 2)
+        bridge = policy.env_config.bridge_frames  # a lost frame's bridge looks ahead too
+        assert StreamingRefiner(policy, "box").lookahead == max(n, 2) + bridge
         refined = refine_sequence(policy, replace(clip, gt={}))  # observations of size 127 + 98 N
         assert refined.sequence.num_frames == 12
 

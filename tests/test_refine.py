@@ -40,9 +40,8 @@ def _stream(policy: Policy, clip: Sequence, lookahead: int | None) -> tuple[list
     frames, emitted_at = [], []
     for t in range(clip.num_frames):
         out = refiner.push(frame_state(clip, t))
-        if out is not None:
-            frames.append(out)
-            emitted_at.append(t)
+        frames += out
+        emitted_at += [t] * len(out)
     return frames + refiner.flush(), emitted_at
 
 
@@ -60,24 +59,24 @@ def test_a_bad_streamed_frame_is_refused_and_the_stream_goes_on(
     policy: Policy, clip: Sequence, change: dict, needle: str
 ) -> None:
     refiner = StreamingRefiner(policy, "box", hand_scale=clip.hand_scale)
-    frames = [refiner.push(frame_state(clip, t), index=t) for t in range(3)]
+    frames = [f for t in range(3) for f in refiner.push(frame_state(clip, t), index=t)]
     with pytest.raises(SequenceError, match=needle):
-        refiner.push(dataclasses.replace(frame_state(clip, 3), **change))
-    for index, order in ((2, "repeats or goes back"), (5, "skips frames")):
-        with pytest.raises(SequenceError, match=rf"index \(frame 3\): {index} {order}"):
-            refiner.push(frame_state(clip, 3), index=index)
-    frames += [refiner.push(frame_state(clip, t), index=t) for t in range(3, FRAMES)]
-    frames = [f for f in frames if f is not None] + refiner.flush()
+        refiner.push(dataclasses.replace(frame_state(clip, 3), **change), index=3)
+    with pytest.raises(SequenceError, match=r"index \(frame 3\): 2 repeats or goes back"):
+        refiner.push(frame_state(clip, 3), index=2)
+    frames += [f for t in range(3, FRAMES) for f in refiner.push(frame_state(clip, t), index=t)]
+    frames += refiner.flush()
     offline = refine_sequence(policy, clip).sequence
     streamed = np.array([f.state.obj_pos for f in frames])
     np.testing.assert_array_equal(streamed, offline.obj_pos)
 
 
-@pytest.mark.parametrize("lookahead", [None, 8])
+@pytest.mark.parametrize("lookahead", [None, 18])
 def test_streaming_equals_offline(policy: Policy, clip: Sequence, lookahead: int | None) -> None:
     offline = refine_sequence(policy, clip).sequence
     frames, emitted_at = _stream(policy, clip, lookahead)
-    n = 5 if lookahead is None else lookahead  # the policy observes 5 future frames
+    # the policy observes 5 future frames; a lost frame's bridge looks 10 ahead
+    n = 5 + 10 if lookahead is None else lookahead
     assert [f.index for f in frames] == list(range(FRAMES))
     # frame t comes out of the push of frame t + N, the last N ones from flush
     assert emitted_at == list(range(n, FRAMES))
@@ -106,14 +105,14 @@ def test_streaming_with_input_smoothing_equals_offline(policy: Policy, clip: Seq
     smoothed = dataclasses.replace(policy, env_config=config)
     offline = refine_sequence(smoothed, clip).sequence
     frames, emitted_at = _stream(smoothed, clip, None)
-    assert emitted_at == list(range(5 + 4, FRAMES))
+    assert emitted_at == list(range(5 + 4 + 10, FRAMES))
     for name in _POSE:
         streamed = np.array([getattr(f.state, name) for f in frames])
         np.testing.assert_array_equal(streamed, getattr(offline, name), err_msg=name)
     plain = refine_sequence(policy, clip).sequence
     assert np.abs(plain.hand_root_pos - offline.hand_root_pos).max() > 1e-4  # it did smooth
-    with pytest.raises(ConfigError, match="lookahead >= 9"):
-        StreamingRefiner(smoothed, "box", lookahead=8)
+    with pytest.raises(ConfigError, match="lookahead >= 19"):
+        StreamingRefiner(smoothed, "box", lookahead=18)
 
 
 @pytest.mark.parametrize("finger_window", [None, 21])
@@ -244,7 +243,7 @@ def test_bad_input(policy: Policy, clip: Sequence) -> None:
         refine_sequence(policy, dataclasses.replace(clip, fps=60.0))
     with pytest.raises(ConfigError, match="trained for 'box'"):
         StreamingRefiner(policy, "bottle")
-    with pytest.raises(ConfigError, match="lookahead >= 5"):
+    with pytest.raises(ConfigError, match="lookahead >= 15"):
         StreamingRefiner(policy, "box", lookahead=3)
     refiner = StreamingRefiner(policy, "box")
     assert refiner.flush() == []

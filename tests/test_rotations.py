@@ -70,3 +70,15 @@ def test_quat_from_rotvec():
         np.testing.assert_allclose(R.quat_to_rotvec(q), r, rtol=1e-14, atol=0.0)
     q = R.quat_from_rotvec([0.0, 0.7, 0.0])
     np.testing.assert_allclose(q, R.quat_from_axis_angle(np.array([0.0, 1.0, 0.0]), 0.7))
+
+
+def test_quat_slerp_moves_along_the_shorter_arc() -> None:
+    a = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), 0.2)
+    b = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), 1.0)
+    fractions = np.array([0.0, 0.25, 1.0])
+    out = R.quat_slerp(a, b, fractions)
+    np.testing.assert_allclose(R.quat_angle(out, a), [0.0, 0.2, 0.8], atol=1e-12)
+    np.testing.assert_allclose(
+        R.quat_angle(R.quat_slerp(a, -b, 0.5), a), 0.4, atol=1e-12
+    )  # −b is b
+    np.testing.assert_allclose(out[-1], b, atol=1e-12)

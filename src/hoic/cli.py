@@ -16,6 +16,7 @@ from pathlib import Path
 
 from hoic import __version__
 from hoic.cli_args import check_output, check_suffix, positive_float, positive_int
+from hoic.data.validate import MAX_FRAMES
 from hoic.errors import HoicError
 
 
@@ -61,7 +62,7 @@ def _data_validate(args: argparse.Namespace) -> None:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        sequence = load_sequence(args.file)
+        sequence = load_sequence(args.file, max_frames=args.max_frames)
     for warning in caught:
         print(f"warning: {warning.message}", file=sys.stderr)
     print(summarize(sequence))
@@ -171,7 +172,8 @@ def _refine(args: argparse.Namespace) -> None:
     from hoic.data import is_refined_sequence, load_sequence, save_sequence
 
     check_output(args.out, [args.input], args.overwrite, is_refined_sequence)
-    sequence = load_sequence(args.input)  # a bad input is reported before the slow imports
+    # a bad input is reported before the slow imports
+    sequence = load_sequence(args.input, max_frames=args.max_frames)
     from hoic.policy import Policy
     from hoic.policy.bundled_policies import resolve_policy
     from hoic.refine import pd_tracking, refine_sequence
@@ -193,7 +195,10 @@ def _evaluate(args: argparse.Namespace) -> None:
     config = EvaluationConfig(baselines=args.baselines, video=not args.no_video, progress=True)
     config = replace(config, metrics=replace(config.metrics, iou_scale=args.iou_scale))
     result = evaluate_refinement(
-        load_sequence(args.input), load_sequence(args.refined), args.out, config
+        load_sequence(args.input, max_frames=args.max_frames),
+        load_sequence(args.refined, max_frames=args.max_frames),
+        args.out,
+        config,
     )
     print(result.table.to_markdown())
     for path in result.files:
@@ -340,6 +345,16 @@ def _add_generation_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _max_frames_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--max-frames",
+        type=positive_int,
+        default=MAX_FRAMES,
+        help=f"refuse longer sequences (default {MAX_FRAMES:,}: 2 h at 30 Hz; raise it where "
+        "the memory allows)",
+    )
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hoic",
@@ -387,6 +402,7 @@ def _build_parser() -> argparse.ArgumentParser:
         data_commands, "validate", _data_validate, "check a sequence file and print a summary"
     )
     validate.add_argument("file", type=Path, help="sequence .npz file")
+    _max_frames_option(validate)
     synth = add(
         data_commands,
         "synth",
@@ -451,6 +467,7 @@ def _build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="replace an existing --out that is not a refined sequence",
     )
+    _max_frames_option(refine)
 
     evaluate = add(
         commands,
@@ -465,6 +482,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "--baselines", action="store_true", help="also evaluate smoothing and PD-only tracking"
     )
     evaluate.add_argument("--no-video", action="store_true", help="skip compare.mp4")
+    _max_frames_option(evaluate)
     evaluate.add_argument(
         "--iou-scale",
         type=positive_float,

@@ -163,6 +163,24 @@ def quat_from_rotvec(rotvec: ArrayLike) -> FloatArray:
     return quat
 
 
+def quat_slerp(a: ArrayLike, b: ArrayLike, fraction: ArrayLike) -> FloatArray:
+    """Returns the rotations a fraction of the way from a to b along the shorter arc.
+
+    Args:
+        a: Start quaternions (..., 4).
+        b: End quaternions (..., 4); b and −b give the same result.
+        fraction: Where on the arc, shape (...) broadcasting with the quaternions' leading
+            dimensions (0: a, 1: b).
+
+    Returns:
+        Unit quaternions (..., 4), w ≥ 0.
+    """
+    a = quat_normalize(a)
+    step = quat_to_rotvec(quat_multiply(b, quat_conjugate(a)))  # world-frame rotation a → b
+    scaled = np.asarray(fraction, dtype=np.float64)[..., None] * step
+    return quat_normalize(quat_multiply(quat_from_rotvec(scaled), a))
+
+
 def quat_angle(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Returns the angle (rad, in [0, π]) of the rotation that takes b to a, shape (...)."""
     dot = np.abs(np.sum(quat_normalize(a) * quat_normalize(b), axis=-1))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import struct
 import zipfile
 import zlib
 from collections.abc import Collection
@@ -14,13 +15,24 @@ import numpy as np
 
 from hoic.constants import FORMAT
 from hoic.data.sequence import Sequence
-from hoic.data.validate import validate_sequence
+from hoic.data.validate import MAX_FRAMES, check_frame_count, validate_sequence
 from hoic.errors import SequenceError
 from hoic.io_utils import atomic_path
 
 logger = logging.getLogger(__name__)
 
-_READ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
+_READ_ERRORS = (
+    OSError,
+    ValueError,
+    EOFError,
+    KeyError,  # a member whose local name differs from the directory's
+    NotImplementedError,  # an unknown compression method
+    RuntimeError,  # an encrypted member
+    struct.error,
+    zipfile.BadZipFile,
+    zlib.error,
+)
+"""What reading a damaged archive raises (found by fuzzing the loader)."""
 _NPZ_FIX = "write sequence files with hoic.data.save_sequence (format 'hoic.sequence/1')"
 
 
@@ -56,7 +68,8 @@ def save_sequence(seq: Sequence, path: str | os.PathLike[str]) -> Path:
         SequenceError: The sequence is invalid or the file cannot be written.
     """
     path = Path(path)
-    arrays = validate_sequence(seq.to_arrays(), known_objects=(seq.object,)).to_arrays()
+    checked = validate_sequence(seq.to_arrays(), known_objects=(seq.object,), max_frames=None)
+    arrays = checked.to_arrays()
     try:
         with atomic_path(path) as tmp:
             _write_npz(tmp, arrays)
@@ -69,13 +82,17 @@ def save_sequence(seq: Sequence, path: str | os.PathLike[str]) -> Path:
 
 
 def load_sequence(
-    path: str | os.PathLike[str], known_objects: Collection[str] | None = None
+    path: str | os.PathLike[str],
+    known_objects: Collection[str] | None = None,
+    max_frames: int | None = MAX_FRAMES,
 ) -> Sequence:
     """Reads and validates a `hoic.sequence/1` file; never unpickles.
 
     Args:
         path: The ``.npz`` file.
         known_objects: Accepted object names; ``None`` means `hoic.paths.known_object_names()`.
+        max_frames: The most frames accepted, checked on the file's header before anything
+            is read (`hoic.data.validate.MAX_FRAMES`; None: no limit).
 
     Returns:
         The validated sequence.
@@ -93,6 +110,9 @@ def load_sequence(
         if not isinstance(archive, np.lib.npyio.NpzFile):
             raise SequenceError(str(path), "is a single .npy array, not an .npz archive", _NPZ_FIX)
         with archive:
+            if "hand_root_pos" in archive.files:
+                shape, _ = _declared_header(archive, "hand_root_pos")
+                check_frame_count(int(shape[0]) if shape else 0, None, max_frames)
             arrays = {key: _read_member(archive, key, path) for key in archive.files}
     except SequenceError:
         raise
@@ -104,7 +124,7 @@ def load_sequence(
         raise SequenceError(
             "format", f"missing in {path}; this is not a hoic.sequence/1 file", _NPZ_FIX
         )
-    return validate_sequence(arrays, known_objects=known_objects)
+    return validate_sequence(arrays, known_objects=known_objects, max_frames=max_frames)
 
 
 def sequence_files(folder: str | os.PathLike[str], pattern: str = "*.npz") -> list[Path]:
@@ -137,7 +157,7 @@ def is_refined_sequence(path: str | os.PathLike[str]) -> bool:
                 return False
             meta = json.loads(str(archive["meta"]))
             return str(archive["format"]) == FORMAT and "refinement" in meta
-    except (*_READ_ERRORS, KeyError):
+    except _READ_ERRORS:
         return False
 
 
@@ -157,12 +177,9 @@ def _check_magic(path: Path) -> None:
         )
 
 
-def _check_declared_size(archive: np.lib.npyio.NpzFile, key: str, path: Path) -> None:
-    """Refuses a member whose header declares more data than the member holds (a corrupt or
-    forged header would otherwise make numpy allocate it)."""
-    name = f"{key}.npy"
-    info = archive.zip.getinfo(name)
-    with archive.zip.open(name) as member:
+def _declared_header(archive: np.lib.npyio.NpzFile, key: str) -> tuple[tuple[int, ...], np.dtype]:
+    """The shape and dtype that a member's ``.npy`` header declares (nothing else is read)."""
+    with archive.zip.open(f"{key}.npy") as member:
         version = np.lib.format.read_magic(member)
         read_header = (
             np.lib.format.read_array_header_1_0
@@ -170,6 +187,14 @@ def _check_declared_size(archive: np.lib.npyio.NpzFile, key: str, path: Path) ->
             else np.lib.format.read_array_header_2_0
         )
         shape, _, dtype = read_header(member)
+    return shape, dtype
+
+
+def _check_declared_size(archive: np.lib.npyio.NpzFile, key: str, path: Path) -> None:
+    """Refuses a member whose header declares more data than the member holds (a corrupt or
+    forged header would otherwise make numpy allocate it)."""
+    info = archive.zip.getinfo(f"{key}.npy")
+    shape, dtype = _declared_header(archive, key)
     declared = int(np.prod(shape, dtype=np.float64) * dtype.itemsize)
     if declared > info.file_size:
         raise SequenceError(

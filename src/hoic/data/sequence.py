@@ -47,6 +47,7 @@ EXTRA_WIDTHS: dict[str, int | None] = {
     "contact_torque": 3,
     "num_contacts": None,
     "reset": None,
+    "bridged": None,
     "servo_targets": NUM_HAND_DOFS,
 }
 """Per-frame fields beyond the poses, of refined outputs and of simulated ground truth: (T, width),
@@ -56,11 +57,14 @@ Forces are in N and torques in N·m, world frame, about the object's centre of m
 ``contact_force``/``contact_torque`` are what the simulated contacts (hand and table) exert on the
 object at the last simulator step of the frame; ``num_contacts`` counts hand–object contacts;
 ``reset`` is 1 where the refiner lost the input and put the simulation back on it (the frame is
-then the input's pose), else 0. ``servo_targets`` (simulated ground truth only) are the hand's
-actuator targets in `hoic.constants.HAND_DOFS` order (root slides in m, root hinges and finger
-joints in rad) during the simulator step that ended at the frame: with the generator's servo gains
-(``meta["settings"]["model"]``) they are what moved the hand. A tracker's output keeps them as
-``gt_servo_targets``, evaluation-only like every ``gt_*`` field.
+then the input's pose), else 0. ``bridged`` is how a refinement found the input of each frame:
+0 where the tracker had it, 1 where the frame was lost and its input interpolated towards the
+next valid frame, 2 where it held the last valid frame (`hoic.envs.bridge`); a refinement keeps
+the input's ``valid``, so its lost frames stay marked. ``servo_targets`` (simulated ground
+truth only) are the hand's actuator targets in `hoic.constants.HAND_DOFS` order (root slides in
+m, root hinges and finger joints in rad) during the simulator step that ended at the frame: with
+the generator's servo gains (``meta["settings"]["model"]``) they are what moved the hand. A
+tracker's output keeps them as ``gt_servo_targets``, evaluation-only like every ``gt_*`` field.
 """
 
 SERVO_TARGETS = "servo_targets"

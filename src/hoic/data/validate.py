@@ -42,6 +42,28 @@ JOINT_ERROR_MARGIN = 1.0
 
 MIN_FRAMES = 2
 
+MAX_FRAMES = 216_000
+"""The most frames a sequence may have unless the caller raises the limit: 2 h at 30 Hz, about
+0.2 GB of poses and ground truth, and several times that while it is checked and refined."""
+
+
+def check_frame_count(num_frames: int, fps: float | None, max_frames: int | None) -> None:
+    """Refuses more than `max_frames` frames (None: no limit), before they are read or checked.
+
+    Raises:
+        SequenceError: The sequence is longer.
+    """
+    if max_frames is None or num_frames <= max_frames:
+        return
+    duration = f" ({num_frames / fps / 60:,.1f} min at {fps:g} Hz)" if fps else ""
+    raise SequenceError(
+        "frames",
+        f"{num_frames:,}{duration} is more than the limit of {max_frames:,}",
+        "split the recording into parts (Sequence.slice_frames), or raise the limit "
+        "(--max-frames N, or max_frames=N in Python) where the memory allows",
+    )
+
+
 _REQUIRED: dict[str, str] = {
     "fps": "the frame rate in Hz, a float scalar",
     "object": "the object asset name, a str scalar",
@@ -73,7 +95,9 @@ _DTYPE_NAMES: dict[str, str] = {_FLOAT_KINDS: "np.float64", _INT_KINDS: "np.int6
 
 
 def validate_sequence(
-    arrays: Mapping[str, Any], known_objects: Collection[str] | None = None
+    arrays: Mapping[str, Any],
+    known_objects: Collection[str] | None = None,
+    max_frames: int | None = MAX_FRAMES,
 ) -> Sequence:
     """Checks the arrays of one sequence and returns them as a `Sequence`.
 
@@ -86,6 +110,7 @@ def validate_sequence(
     Args:
         arrays: Key → value, as stored in a `hoic.sequence/1` file (``format`` may be absent).
         known_objects: Accepted object names; ``None`` means `hoic.paths.known_object_names()`.
+        max_frames: The most frames accepted (`MAX_FRAMES`; None: no limit).
 
     Returns:
         The validated sequence; its arrays are fresh, read-only float64 (int64 for counts and
@@ -107,6 +132,7 @@ def validate_sequence(
     object_name = _object_name(arrays["object"])
 
     num_frames = _num_frames(arrays["hand_root_pos"])
+    check_frame_count(num_frames, fps, max_frames)
     clipped: list[str] = []
     poses = {name: _pose(name, name, arrays[name], num_frames, clipped) for name in POSE_FIELDS}
     gt = {
@@ -375,7 +401,8 @@ def _pose(
 
 
 def _unit_quats(name: str, quats: NDArray[np.float64]) -> NDArray[np.float64]:
-    norms = np.linalg.norm(quats, axis=1)
+    with np.errstate(over="ignore"):  # a norm past 1e308 is inf, and refused as any other
+        norms = np.linalg.norm(quats, axis=1)
     bad = np.abs(norms - 1.0) > QUAT_NORM_TOLERANCE
     if bad.any():
         frame = _first_frame(bad)

@@ -322,6 +322,13 @@ class EnvConfig:
             in a grasp: each jitter or short lift of a finger shifts the object, which then
             stays where it was pushed (docs/fidelity.md). A stream waits half the larger
             window.
+        bridge_frames: Frames the tracker lost (``valid`` false) are unknown: the reference
+            holds the last valid frame over them and, over the last `bridge_frames` frames
+            before the next valid one, moves on to it (linear in position and angle, along the
+            shorter arc in rotation; `hoic.envs.bridge`), and the simulation is not put back
+            on the input there. A stream waits this many more frames (the next valid frame
+            must have arrived); 0 holds the last valid frame over every gap, None uses lost
+            frames as they are (the authors').
     """
 
     policy_frequency: float = 30.0
@@ -338,6 +345,7 @@ class EnvConfig:
     smoothing_window: int = 1
     smoothing_order: int = 2
     finger_smoothing_window: int | None = None
+    bridge_frames: int | None = 10
 
     def __post_init__(self) -> None:
         _require(
@@ -369,6 +377,13 @@ class EnvConfig:
             f"use a degree below the smoothing window = {window}",
         )
         _require(
+            self.bridge_frames is None or self.bridge_frames >= 0,
+            "EnvConfig",
+            "bridge_frames",
+            self.bridge_frames,
+            "use ≥ 0 frames (0: hold the last valid frame; None: use lost frames as they are)",
+        )
+        _require(
             self.observation_bound > 0,
             "EnvConfig",
             "observation_bound",
@@ -391,6 +406,12 @@ class EnvConfig:
     def smoothing_delay(self) -> int:
         """Frames after which a reference frame's smoothed pose is final (0 without smoothing)."""
         return max(self.smoothing_window, self.finger_window) // 2
+
+    @property
+    def input_delay(self) -> int:
+        """Frames after which a reference frame is final: the smoothing's delay plus the
+        frames a lost frame's bridge looks ahead."""
+        return self.smoothing_delay + (self.bridge_frames or 0)
 
     @property
     def timestep(self) -> float:

@@ -9,7 +9,7 @@ angular velocity in its body frame, so `obj_qvel` converts deliberately.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from hoic import constants as C
 from hoic.assets.hand import root_hinge_angles
 from hoic.data.smoothing import smooth_rotations, smooth_values
+from hoic.envs.bridge import MEASURED, bridge_tracks, fill_gap, hold
 from hoic.envs.grip import GripProbe
 from hoic.errors import SequenceError
 from hoic.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
@@ -58,6 +59,8 @@ class Reference:
         grip_direction: Per finger on the object, the unit joint direction that presses it in,
             weighted by how close it is (T, 20), `constants.HAND_JOINTS` order
             (`hoic.envs.grip`).
+        bridged: Per frame, how its pose was found (T,) int8: `hoic.envs.bridge.MEASURED`
+            (the input's), ``INTERPOLATED`` or ``HELD`` (a lost frame bridged).
     """
 
     fps: float
@@ -74,6 +77,7 @@ class Reference:
     obj_omega: FloatArray
     obj_qvel: FloatArray
     grip_direction: FloatArray
+    bridged: NDArray[np.int8]
 
     @property
     def num_frames(self) -> int:
@@ -104,6 +108,11 @@ class ReferenceBuilder:
     the frames before that are recomputed as frames arrive; the result equals the whole input
     smoothed at once. The finger angles may have a window of their own (then W is the larger).
 
+    With a bridge horizon B, lost frames (``valid`` false) are bridged before the smoothing
+    (`hoic.envs.bridge`): a lost frame holds the last valid pose until the next valid frame
+    arrives, and the B frames before that are then redone; a frame's pose is final once
+    W // 2 + B frames follow it. The stream's first frame must be valid.
+
     Args:
         scene: A scene of the sequence's object and hand scale (its model is not modified).
         fps: The frame rate (Hz).
@@ -111,6 +120,7 @@ class ReferenceBuilder:
         smoothing_window: W, odd (1: the input as it is).
         smoothing_order: Degree of the fitted polynomial (< W).
         finger_smoothing_window: The finger angles' window (odd; None: `smoothing_window`).
+        bridge_frames: B (None: lost frames are used as they are).
     """
 
     def __init__(
@@ -121,8 +131,11 @@ class ReferenceBuilder:
         smoothing_window: int = 1,
         smoothing_order: int = 2,
         finger_smoothing_window: int | None = None,
+        bridge_frames: int | None = None,
     ) -> None:
         self.fps = float(fps)
+        self._bridge = bridge_frames
+        self._last_valid = -1
         self._windows = _track_windows(smoothing_window, finger_smoothing_window)
         self._window, self._order = max(self._windows), int(smoothing_order)
         self._model, self._index = scene.model, scene.index
@@ -151,6 +164,7 @@ class ReferenceBuilder:
         }
         self._raw_shapes = dict(zip(_RAW, ((3,), (4,), (20,), (3,), (4,)), strict=True))
         self._raw: dict[str, FloatArray] = {}
+        self._marks = np.zeros(0, dtype=np.int8)
         self._grip = GripProbe(scene.model, index)
         self._allocate(max(int(capacity), 2))
 
@@ -166,35 +180,70 @@ class ReferenceBuilder:
                 if name in arrays:
                     grown[: self._num] = arrays[name][: self._num]
                 arrays[name] = grown
+        marks = np.zeros(capacity, dtype=np.int8)
+        marks[: self._num] = self._marks[: self._num]
+        self._marks = marks
 
     def append(
         self,
-        hand_root_pos: ArrayLike,
-        hand_root_quat: ArrayLike,
-        hand_joints: ArrayLike,
-        obj_pos: ArrayLike,
-        obj_quat: ArrayLike,
+        hand_root_pos: ArrayLike | None,
+        hand_root_quat: ArrayLike | None,
+        hand_joints: ArrayLike | None,
+        obj_pos: ArrayLike | None,
+        obj_quat: ArrayLike | None,
+        valid: bool = True,
     ) -> None:
-        """Adds the next frame (the sequence format's pose fields of one frame)."""
+        """Adds the next frame (the sequence format's pose fields of one frame).
+
+        Args:
+            hand_root_pos, hand_root_quat, hand_joints, obj_pos, obj_quat: The pose; with a
+                bridge horizon, a lost frame's pose is not used and may be None (without one,
+                a lost frame without a pose holds the last one).
+            valid: False where the tracker lost the frame.
+
+        Raises:
+            SequenceError: The first frame is lost and bridged, or has no pose.
+        """
         t = self._num
+        bridging = self._bridge is not None
+        lost = not valid and (bridging or hand_root_pos is None)  # its pose is not used
+        if lost and self._last_valid < 0:
+            raise SequenceError(
+                "valid",
+                "is false at the stream's first frame",
+                "start the stream at the first frame the tracker found",
+                t,
+            )
         if t == self._arrays["hand_qpos"].shape[0]:
             self._allocate(2 * t)
         raw = self._raw
-        for name, value in zip(
-            _RAW, (hand_root_pos, hand_root_quat, hand_joints, obj_pos, obj_quat), strict=True
-        ):
-            raw[name][t] = value
+        pose = (hand_root_pos, hand_root_quat, hand_joints, obj_pos, obj_quat)
+        changed = t  # the first frame whose input pose changed
+        if lost:
+            hold(raw, t, t - 1, self._marks)
+        else:
+            for name, value in zip(_RAW, pose, strict=True):
+                raw[name][t] = value
+            self._marks[t] = MEASURED
+            if self._bridge is not None and self._last_valid < t - 1:
+                changed = fill_gap(raw, self._last_valid, t, self._bridge, self._marks)
+            self._last_valid = t
         self._num = n = t + 1
         window = self._window
         if window == 1:
-            self._pose(t, [raw[name][t] for name in _RAW])
+            for frame in range(changed, n):
+                self._pose(frame, [raw[name][frame] for name in _RAW])
+            self._final = min(self._final, max(0, changed - 1))
             return
-        frames = np.arange(self._posed, n)  # the frames whose smoothed pose changes
+        # the frames whose smoothed pose changes: those within half a window of a changed
+        # frame, and the first half window's, fitted over the first W frames
+        start = min(self._posed, 0 if changed < window else changed - window // 2)
+        frames = np.arange(start, n)
         tracks = [raw[name][:n] for name in _RAW]
         smooth = smooth_pose_tracks(tracks, self._windows, self._order, frames)
         for k, frame in enumerate(frames):
             self._pose(int(frame), [pose[k] for pose in smooth])
-        self._final = min(self._final, max(0, self._posed - 1))  # their neighbours moved
+        self._final = min(self._final, max(0, start - 1))  # their neighbours moved
         self._posed = max(0, n - window // 2) if n >= window else 0
 
     def _pose(self, t: int, pose: list[ArrayLike]) -> None:
@@ -266,7 +315,7 @@ class ReferenceBuilder:
         self._final = n - 1 if n >= 3 else 0
         self._velocities(n - 1)
         views = {name: array[:n] for name, array in a.items()}
-        return Reference(fps=self.fps, **views)
+        return Reference(fps=self.fps, bridged=self._marks[:n], **views)
 
 
 def _track_windows(window: int, finger_window: int | None) -> tuple[int, ...]:
@@ -305,6 +354,7 @@ def build_reference(
     smoothing_window: int = 1,
     smoothing_order: int = 2,
     finger_smoothing_window: int | None = None,
+    bridge_frames: int | None = None,
 ) -> Reference:
     """Computes the reference arrays of a sequence on a scene's model (which it does not modify).
 
@@ -315,9 +365,11 @@ def build_reference(
             `ReferenceBuilder` (the whole sequence is smoothed at once, with the same result).
         smoothing_order: Its polynomial degree.
         finger_smoothing_window: The finger angles' window (None: `smoothing_window`).
+        bridge_frames: The bridge horizon over lost frames, as `ReferenceBuilder` (None: lost
+            frames are used as they are). Lost frames before the first valid one hold its pose.
 
     Raises:
-        SequenceError: The sequence has fewer than 2 frames.
+        SequenceError: The sequence has fewer than 2 frames, or none is valid while bridging.
     """
     num = sequence.num_frames
     if num < 2:
@@ -329,10 +381,16 @@ def build_reference(
         sequence.obj_pos,
         sequence.obj_quat,
     ]
+    marks = np.zeros(num, dtype=np.int8)
+    if bridge_frames is not None and sequence.valid is not None:
+        tracks, marks = bridge_tracks(
+            dict(zip(_RAW, poses, strict=True)), sequence.valid, bridge_frames
+        )
+        poses = [tracks[name] for name in _RAW]
     windows = _track_windows(smoothing_window, finger_smoothing_window)
     if max(windows) > 1:
         poses = smooth_pose_tracks(poses, windows, smoothing_order)
     builder = ReferenceBuilder(scene, sequence.fps, capacity=num)
     for t in range(num):
         builder.append(*(pose[t] for pose in poses))
-    return builder.reference()
+    return replace(builder.reference(), bridged=marks)

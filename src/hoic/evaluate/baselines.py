@@ -197,7 +197,7 @@ def smooth_and_push_out(sequence: Sequence, config: SmoothingConfig | None = Non
         **dataclasses.asdict(counts),
     }
     output = dataclasses.replace(sequence, **poses, gt={}, meta=meta, extras={})
-    return validate_sequence(output.to_arrays(), known_objects=(sequence.object,))
+    return validate_sequence(output.to_arrays(), known_objects=(sequence.object,), max_frames=None)
 
 
 def smooth_poses(sequence: Sequence, config: SmoothingConfig) -> dict[str, FloatArray]:

@@ -12,8 +12,9 @@ Definitions, units and where they differ from the HOIC paper: docs/evaluate.md. 
 - Physics (`phys_ratio`, `penetration_mm`, `hand_accel`, `object_accel`): the physics audit of
   `hoic.physics.audit` of the sequence's pose fields.
 
-Every frame counts, `valid` or not. `sequence_metrics` always returns every key of
-`METRIC_KEYS`, NaN where a metric does not apply (no ground truth, no camera, no rendering).
+Every frame counts, `valid` or not; `SequenceEvaluation.summary_over` gives the metrics over a
+subset of the frames (the valid or the lost ones). `sequence_metrics` always returns every key
+of `METRIC_KEYS`, NaN where a metric does not apply (no ground truth, no camera, no rendering).
 """
 
 from __future__ import annotations
@@ -143,6 +144,31 @@ class SequenceEvaluation:
     def ape_tips(self) -> int:
         """Number of fingertips the APE compared, over all frames."""
         return int(self.frames.ape_tips.sum())
+
+    def summary_over(self, frames: NDArray[np.bool_]) -> dict[str, float]:
+        """The summary over some frames (e.g. ``sequence.valid_mask``), keyed by
+        `METRIC_KEYS`: each per-frame metric averaged as `summary` averages it over all
+        frames. The accelerations are a sequence's (second differences across the chosen
+        frames' neighbours) and are NaN here.
+
+        Args:
+            frames: Which frames count (T,) bool.
+        """
+        f = self.frames
+        mask = np.asarray(frames, dtype=bool)
+        summary = {
+            "ape_px": _ape_mean(f.ape_px[mask], f.ape_tips[mask]),
+            "obj_iou": _finite_mean(f.obj_iou[mask]),
+            "phys_ratio": 100.0 * float(f.plausible[mask].mean()) if mask.any() else math.nan,
+            "penetration_mm": _finite_mean(f.penetration_mm[mask]),
+            "hand_accel": math.nan,
+            "object_accel": math.nan,
+            "tip_err_mm": _finite_mean(f.tip_err_mm[mask]),
+            "mpjpe_mm": _finite_mean(f.mpjpe_mm[mask]),
+            "obj_pos_err_mm": _finite_mean(f.obj_pos_err_mm[mask]),
+            "obj_rot_err_deg": _finite_mean(f.obj_rot_err_deg[mask]),
+        }
+        return {key: summary[key] for key in METRIC_KEYS}
 
 
 def _poses(sequence: Sequence) -> dict[str, FloatArray]:

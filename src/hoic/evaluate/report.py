@@ -170,9 +170,22 @@ class MetricTable:
         return buffer.getvalue()
 
 
-def write_markdown(table: MetricTable, path: str | os.PathLike[str]) -> Path:
-    """Writes `MetricTable.to_markdown` to `path` atomically and returns the path."""
-    write_text_atomic(path, table.to_markdown())
+def write_markdown(
+    table: MetricTable,
+    path: str | os.PathLike[str],
+    sections: Mapping[str, MetricTable] | None = None,
+) -> Path:
+    """Writes `MetricTable.to_markdown` to `path` atomically and returns the path.
+
+    Args:
+        table: The table.
+        path: The output file.
+        sections: More tables under their headings (e.g. the metrics over some frames),
+            written after it.
+    """
+    parts = [table.to_markdown()]
+    parts += [f"\n## {heading}\n\n{t.to_markdown()}" for heading, t in (sections or {}).items()]
+    write_text_atomic(path, "".join(parts))
     return Path(path)
 
 
@@ -182,10 +195,22 @@ def write_csv(table: MetricTable, path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
-def write_json(table: MetricTable, path: str | os.PathLike[str]) -> Path:
+def write_json(
+    table: MetricTable,
+    path: str | os.PathLike[str],
+    subsets: Mapping[str, MetricTable] | None = None,
+) -> Path:
     """Writes `MetricTable.to_json` (indented, missing values as null) to `path` atomically and
-    returns the path."""
-    write_text_atomic(path, json.dumps(table.to_json(), indent=2, allow_nan=False) + "\n")
+    returns the path.
+
+    Args:
+        table: The table.
+        path: The output file.
+        subsets: More tables by key, each written as its ``metrics`` under that key.
+    """
+    document = table.to_json()
+    document.update({key: t.to_json()["metrics"] for key, t in (subsets or {}).items()})
+    write_text_atomic(path, json.dumps(document, indent=2, allow_nan=False) + "\n")
     return Path(path)
 
 

@@ -120,7 +120,9 @@ def evaluate_refinement(
 ) -> EvaluationResult:
     """Evaluates a refinement against its kinematic input (and the baselines) and writes the
     report: ``table.md``, ``table.csv``, ``metrics.json``, ``frames.png`` and, with
-    `config.video`, ``compare.mp4`` (input and refinement side by side).
+    `config.video`, ``compare.mp4`` (input and refinement side by side). Where the input lost
+    frames, ``table.md`` and ``metrics.json`` (keys ``valid_frames``, ``lost_frames``) also
+    give the metrics over its valid and over its lost frames.
 
     Metrics against ground truth use the input's ``gt_*`` fields; without them they are
     missing (the physics metrics remain).
@@ -159,10 +161,11 @@ def evaluate_refinement(
     for column, sequence in sequences.items():  # NaN for the kinematic columns
         results[column].update(force_bookkeeping(sequence, scene))
     table = MetricTable.from_results(results)
+    subsets, sections = _frame_subsets(source, evaluations)
     files = [
-        write_markdown(table, out / "table.md"),
+        write_markdown(table, out / "table.md", sections),
         write_csv(table, out / "table.csv"),
-        write_json(table, out / "metrics.json"),
+        write_json(table, out / "metrics.json", subsets),
         plot_frames(
             _per_frame_curves(evaluations, sequences, scene),
             source.fps,
@@ -183,6 +186,23 @@ def evaluate_refinement(
             )
         )
     return EvaluationResult(table, evaluations, sequences, files)
+
+
+def _frame_subsets(
+    source: Sequence, evaluations: dict[str, SequenceEvaluation]
+) -> tuple[dict[str, MetricTable], dict[str, MetricTable]]:
+    """The metrics over the input's valid and over its lost frames, when it lost some: by JSON
+    key (``valid_frames``, ``lost_frames``) and by Markdown heading."""
+    valid = source.valid_mask
+    if valid.all():
+        return {}, {}
+    subsets, sections = {}, {}
+    for key, mask, what in (("valid_frames", valid, "valid"), ("lost_frames", ~valid, "lost")):
+        summaries = {column: e.summary_over(mask) for column, e in evaluations.items()}
+        subsets[key] = sections[f"The {int(mask.sum())} {what} frames of {valid.size}"] = (
+            MetricTable.from_results(summaries)
+        )
+    return subsets, sections
 
 
 def _stage(config: EvaluationConfig, what: str) -> None:

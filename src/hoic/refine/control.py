@@ -51,6 +51,9 @@ class RefinedFrame:
         reset: The simulation lost the input here and was put back on it (the pose is then
             the input's, as the simulation restarts from it: with `EnvConfig.push_out_start`,
             its sunk fingers pushed out).
+        bridged: How the input of this frame was found (`hoic.envs.bridge`): 0 the tracker's,
+            1 a lost frame interpolated towards the next valid one, 2 a lost frame holding the
+            last valid one.
     """
 
     index: int
@@ -60,6 +63,7 @@ class RefinedFrame:
     contact: FloatArray
     num_contacts: int
     reset: bool
+    bridged: int = 0
 
 
 def policy_actor(policy: Policy) -> Actor:
@@ -117,7 +121,7 @@ class ControlLoop:
         """Puts the simulation on the reference's first frame and returns that frame."""
         self._observation, _ = self.env.follow(reference, 0)
         self._frame = 0
-        return self._frame_out(0)
+        return self._frame_out(0, reference)
 
     def advance(self, reference: Reference) -> RefinedFrame:
         """Runs one policy step towards the next frame of `reference` (the reference `start`
@@ -141,7 +145,7 @@ class ControlLoop:
         self._observation = observation
         num_contacts = int(info.get("num_contacts", 0))
         if not terminated:
-            return self._frame_out(num_contacts)
+            return self._frame_out(num_contacts, reference)
         self.resets += 1  # back onto the input (the last frame has nothing left to follow)
         env = self.env
         wrenches = env.compensation_wrench, env.residual_wrench, env.contact_wrench
@@ -150,7 +154,8 @@ class ControlLoop:
             state = self._clipped_state()  # the input's pose as the simulation starts from it
         else:
             state = reference_state(reference, frame)
-        return RefinedFrame(frame, state, *wrenches, num_contacts=num_contacts, reset=True)
+        bridged = int(reference.bridged[frame])
+        return RefinedFrame(frame, state, *wrenches, num_contacts, reset=True, bridged=bridged)
 
     def _clipped_state(self) -> HandObjectState:
         state = read_state(self.env.scene)
@@ -159,7 +164,7 @@ class ControlLoop:
         joints = np.clip(state.hand_joints, JOINT_LOWER, JOINT_UPPER)
         return replace(state, hand_joints=joints)
 
-    def _frame_out(self, num_contacts: int) -> RefinedFrame:
+    def _frame_out(self, num_contacts: int, reference: Reference) -> RefinedFrame:
         env = self.env
         return RefinedFrame(
             index=self._frame,
@@ -169,6 +174,7 @@ class ControlLoop:
             contact=env.contact_wrench,
             num_contacts=num_contacts,
             reset=False,
+            bridged=int(reference.bridged[self._frame]),
         )
 
 

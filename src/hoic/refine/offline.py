@@ -60,8 +60,8 @@ def assemble_output(
 
     Args:
         frames: The refined frames.
-        source: The input (its rate, object, camera and meta are carried over; its ground
-            truth is not).
+        source: The input (its rate, object, validity, camera and meta are carried over; its
+            ground truth is not).
         method: What produced the frames, recorded in ``meta["refinement"]``.
     """
     states = [f.state for f in frames]
@@ -76,6 +76,7 @@ def assemble_output(
         **method,
         "resets": int(resets.sum()),
         "reset_frames": np.flatnonzero(resets).tolist(),
+        "bridged": sum(f.bridged != 0 for f in frames),
     }
     sequence = Sequence(
         fps=source.fps,
@@ -85,6 +86,7 @@ def assemble_output(
         hand_joints=np.array([s.hand_joints for s in states]),
         obj_pos=np.array([s.obj_pos for s in states]),
         obj_quat=np.array([s.obj_quat for s in states]),
+        valid=source.valid,
         camera_K=source.camera_K,
         camera_T_cw=source.camera_T_cw,
         image_size=source.image_size,
@@ -98,6 +100,7 @@ def assemble_output(
             "contact_torque": contacts[:, 3:],
             "num_contacts": np.array([f.num_contacts for f in frames], dtype=np.int64),
             "reset": resets.astype(np.int64),
+            "bridged": np.array([f.bridged for f in frames], dtype=np.int64),
         },
     )
     return RefinedSequence(sequence, np.flatnonzero(resets).astype(np.int64))
@@ -113,6 +116,7 @@ def run_loop(loop: ControlLoop, sequence: Sequence, progress: bool = False) -> l
         config.smoothing_window,
         config.smoothing_order,
         config.finger_smoothing_window,
+        config.bridge_frames,
     )  # as a stream builds it
     frames = [loop.start(reference)]
     for _ in tqdm(range(1, sequence.num_frames), disable=not progress, unit="frame"):

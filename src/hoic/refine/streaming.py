@@ -3,6 +3,7 @@ look-ahead."""
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -24,15 +25,24 @@ class StreamingRefiner:
     """Refines a stream of tracked frames with a look-ahead of N frames.
 
     The refined frame t comes out of the `push` of input frame t + N; `flush` returns the rest
-    once the stream ends. On the same frames the output equals `refine_sequence`'s.
+    once the stream ends. On the same frames (lost ones included) the output equals
+    `refine_sequence`'s.
+
+    Frames carry their place in the stream: an index (counted from the first frame's) or a
+    timestamp (s, from the first frame's; rounded to the policy's rate), or neither, when each
+    push is the next frame. Frames that a later index or timestamp skips are lost frames, as
+    are frames pushed with ``valid=False``: the reference bridges them (`EnvConfig.bridge_frames`).
 
     Args:
         policy: The policy (`hoic.policy.Policy.load`).
         object_name: The tracked object; must be the policy's.
         lookahead: N ≥ the policy's future frames and ≥ 2 (the first frame's velocity is a
-            one-sided difference over three frames), plus the frames its input smoothing waits
-            for (`EnvConfig.smoothing_delay`); that least value by default.
+            one-sided difference over three frames), plus the frames its input waits for
+            (`EnvConfig.input_delay`: the smoothing and the lost frames' bridge); that least
+            value by default.
         hand_scale: The size of the tracked hand (`Sequence.hand_scale`).
+        max_gap: The longest run of lost frames a push may skip (s); a longer pause is
+            refused (start a new refiner after it).
 
     Raises:
         ConfigError: Another object than the policy's, or a look-ahead it cannot use.
@@ -44,6 +54,7 @@ class StreamingRefiner:
         object_name: str,
         lookahead: int | None = None,
         hand_scale: float = 1.0,
+        max_gap: float = 10.0,
     ) -> None:
         if object_name != policy.object_name:
             raise ConfigError(
@@ -51,15 +62,19 @@ class StreamingRefiner:
                 "use a policy of the tracked object"
             )
         config = policy.env_config
-        future, delay = config.future_frames, config.smoothing_delay
+        future, delay = config.future_frames, config.input_delay
         least = max(future, 2) + delay
         self.lookahead = least if lookahead is None else int(lookahead)
         if self.lookahead < least:
             raise ConfigError(
                 f"lookahead = {self.lookahead}: the policy observes {future} future frames, "
-                f"the first frame's velocity needs 2 and the input's smoothing {delay} more; "
-                f"use lookahead >= {least}"
+                f"the first frame's velocity needs 2 and the input's smoothing and bridge "
+                f"{delay} more; use lookahead >= {least}"
             )
+        if not (math.isfinite(max_gap) and max_gap >= 0):
+            raise ConfigError(f"max_gap = {max_gap!r} s is invalid; use a duration >= 0")
+        self.fps = config.policy_frequency
+        self._max_gap = round(max_gap * self.fps)
         self._loop = ControlLoop(
             object_name,
             policy.env_config,
@@ -73,7 +88,10 @@ class StreamingRefiner:
             smoothing_window=config.smoothing_window,
             smoothing_order=config.smoothing_order,
             finger_smoothing_window=config.finger_smoothing_window,
+            bridge_frames=config.bridge_frames,
         )
+        self._bridging = config.bridge_frames is not None
+        self._origin: tuple[int | None, float | None] | None = None  # the first frame's place
         self._emitted = 0
         self._flushed = False
 
@@ -82,47 +100,136 @@ class StreamingRefiner:
         """How often the simulation was put back on the input so far."""
         return self._loop.resets
 
-    def push(self, frame: HandObjectState, index: int | None = None) -> RefinedFrame | None:
-        """Adds the next tracked frame; returns the refined frame it completes, if any.
+    @property
+    def num_frames(self) -> int:
+        """Input frames so far, lost ones included."""
+        return self._builder.num_frames
 
-        The frame is checked as a file's frames are (`hoic.data.validate.validate_frame`):
+    def push(
+        self,
+        frame: HandObjectState | None,
+        index: int | None = None,
+        *,
+        timestamp: float | None = None,
+        valid: bool = True,
+    ) -> list[RefinedFrame]:
+        """Adds the next tracked frame; returns the refined frames it completes (none, one, or
+        more after a gap).
+
+        A valid frame is checked as a file's frames are (`hoic.data.validate.validate_frame`):
         shapes, finite values, unit quaternions (normalised), metres, finger ranges (clipped
         when slightly outside). A refused frame leaves the refiner as it was.
 
         Args:
-            frame: The tracked pose.
-            index: The frame's index in the stream, if the tracker numbers its frames: it must
-                be the next one (frames are not reordered or repeated).
+            frame: The tracked pose; None (or any pose) for a lost frame.
+            index: The frame's number (the tracker's count), if it has one.
+            timestamp: The frame's time (s), if it has one; with an index, the two must agree.
+            valid: False where the tracker lost the frame.
 
         Raises:
-            SequenceError: The frame is invalid or out of order.
+            SequenceError: The frame is invalid, out of order, repeated, after too long a
+                gap, or the stream's first frame and lost.
             ConfigError: The stream was flushed.
         """
         if self._flushed:
             raise ConfigError("push() after flush(); start a new StreamingRefiner")
-        builder = self._builder
-        expected = builder.num_frames
-        if index is not None and index != expected:
-            order = "repeats or goes back" if index < expected else "skips frames"
+        position, field = self._position(index, timestamp)
+        expected = self._builder.num_frames
+        if position < expected:
             raise SequenceError(
-                "index",
-                f"{index} {order}: the next frame is {expected}",
+                field,
+                f"{index if field == 'index' else timestamp} repeats or goes back: the next "
+                f"frame is number {expected} of the stream",
                 "push every frame once, in order",
                 expected,
             )
+        gap = position - expected
+        if gap > self._max_gap:
+            raise SequenceError(
+                field,
+                f"{index if field == 'index' else timestamp} skips {gap} frames "
+                f"({gap / self.fps:.1f} s, more than max_gap)",
+                "start a new StreamingRefiner after a pause, or raise max_gap",
+                expected,
+            )
+        lost = not valid or frame is None
+        used = frame is not None and (not lost or not self._bridging)  # else bridged
+        poses = self._checked(frame, position) if frame is not None and used else None
+        if expected == 0 and poses is None:
+            raise SequenceError(
+                "valid",
+                "is false at the stream's first frame",
+                "start the stream at the first frame the tracker found",
+                0,
+            )
+        if self._origin is None:
+            self._origin = (index, timestamp)
+        out = []
+        for _ in range(gap):
+            self._builder.append(None, None, None, None, None, valid=False)
+            out += self._ready()
+        values = [None] * len(POSE_FIELDS) if poses is None else [poses[n] for n in POSE_FIELDS]
+        self._builder.append(*values, valid=not lost)
+        return out + self._ready()
+
+    def _position(self, index: int | None, timestamp: float | None) -> tuple[int, str]:
+        """The frame's place in the stream (0: the first frame) and the field that gave it."""
+        origin = self._origin
+        expected = self._builder.num_frames
+        if timestamp is not None and not math.isfinite(timestamp):
+            raise SequenceError(
+                "timestamp", f"is {timestamp}", "give each frame's time in seconds", expected
+            )
+        if origin is None:
+            return 0, "index" if index is not None or timestamp is None else "timestamp"
+        first_index, first_time = origin
+        for name, value, first in (
+            ("index", index, first_index),
+            ("timestamp", timestamp, first_time),
+        ):
+            if (value is None) != (first is None):
+                given = "has" if value is not None else "lacks"
+                raise SequenceError(
+                    name,
+                    f"{value!r}: this frame {given} one and the stream's first frame "
+                    f"{'lacks' if value is not None else 'has'} one",
+                    f"give every frame of a stream its {name}, or none",
+                    expected,
+                )
+        by_time = None
+        if timestamp is not None and first_time is not None:
+            by_time = round((timestamp - first_time) * self.fps)
+        if index is None or first_index is None:
+            return (expected, "index") if by_time is None else (by_time, "timestamp")
+        position = index - first_index
+        if by_time is not None and by_time != position:
+            raise SequenceError(
+                "timestamp",
+                f"{timestamp} is frame {by_time} of the stream at {self.fps:g} Hz, its index "
+                f"{index} says frame {position}",
+                "give the frame's own index and time",
+                expected,
+            )
+        return position, "index"
+
+    def _checked(self, frame: HandObjectState, position: int) -> dict[str, np.ndarray]:
+        """The frame's validated pose."""
         poses, clipped = validate_frame(
-            expected, **{name: getattr(frame, name) for name in POSE_FIELDS}
+            position, **{name: getattr(frame, name) for name in POSE_FIELDS}
         )
         for message in clipped:
-            warnings.warn(message, SequenceWarning, stacklevel=2)
+            warnings.warn(message, SequenceWarning, stacklevel=3)
         for name in ("hand_root_quat", "obj_quat"):  # a loaded file's frames are unit already:
             given = np.asarray(getattr(frame, name), dtype=np.float64)  # keep them bit for bit
             if abs(float(np.linalg.norm(given)) - 1.0) <= _UNIT:
                 poses[name] = given
-        builder.append(*(poses[name] for name in POSE_FIELDS))
-        if builder.num_frames - 1 < self._emitted + self.lookahead:
-            return None
-        return self._next()
+        return poses
+
+    def _ready(self) -> list[RefinedFrame]:
+        """The refined frame that the input so far completes, if any."""
+        if self._builder.num_frames - 1 < self._emitted + self.lookahead:
+            return []
+        return [self._next()]
 
     def flush(self) -> list[RefinedFrame]:
         """Ends the stream: refines the frames still waiting for their look-ahead."""
