@@ -166,7 +166,8 @@ def _design(env: EnvConfig, schedule: Callable[[str], str]) -> list[str]:
         "finger half-ranges;",
         f"- compensation wrench: {wrench};",
         f"- reference: the input smoothed over {env.smoothing_window} frames (finger angles over "
-        f"{fingers}); a stream waits {env.smoothing_delay} frames for it;",
+        f"{fingers}), lost frames bridged over {env.bridge_frames}; a stream waits "
+        f"{env.input_delay} frames for it;",
         physics,
         f"- kernels: {hand_kernels}, object {reward.k_opos:g} /m and {reward.k_orot:g} /rad, "
         f"object in the hand weighted {reward.w_orel:g};",

@@ -30,6 +30,7 @@ from hoic.train.normalizer import RunningNormalizer
 from hoic.train.ppo import clipped_surrogate, gae
 from hoic.train.rollout import RolloutWorker
 from hoic.train.trainer import (
+    PROGRESS_COLUMNS,
     ImitationEnvFactory,
     Trainer,
     preset_config,
@@ -346,7 +347,7 @@ def test_compiled_policy_forward_matches_pytorch() -> None:
 
 
 def test_sigterm_checkpoints_the_last_iteration_and_the_run_resumes_bit_for_bit(
-    data_dir: Path, tmp_path: Path
+    data_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from hoic.cli import main
 
@@ -377,7 +378,13 @@ def test_sigterm_checkpoints_the_last_iteration_and_the_run_resumes_bit_for_bit(
     done = len(progress.read_text().splitlines()) - 1
     assert latest_checkpoint(run).name == f"iter_{done:06d}"  # not the 100th: the last one
     samples = 120 * (done + 1)
+    with open(progress, "a", encoding="utf-8") as log:  # as if killed after a later iteration
+        log.write(f"{done + 1}" + ",0" * (len(PROGRESS_COLUMNS) - 1) + "\n")
+    capsys.readouterr()
     assert main([*common, "--resume", "--samples", str(samples)]) == 0
+    said = capsys.readouterr().err
+    assert f"from iter_{done:06d} (iteration {done}, {120 * done:,} samples)" in said
+    assert f"iterations {done + 1}–{done + 1} (1, logged after the checkpoint)" in said
     straight = train(
         "box", data_dir, tmp_path / "straight", endless.extended(samples), progress=False
     )

@@ -183,7 +183,10 @@ def _refine(args: argparse.Namespace) -> None:
     else:
         refined = refine_sequence(Policy.load(resolve_policy(args.policy)), sequence, progress=True)
     path = save_sequence(refined.sequence, args.out)
-    print(f"wrote {path} ({sequence.num_frames} frames, {refined.num_resets} resets to the input)")
+    bridged = refined.sequence.meta["refinement"]["bridged"]
+    lost = f", {bridged} lost frames bridged" if bridged else ""
+    resets = f"{refined.num_resets} resets to the input"
+    print(f"wrote {path} ({sequence.num_frames} frames, {resets}{lost})")
 
 
 def _evaluate(args: argparse.Namespace) -> None:

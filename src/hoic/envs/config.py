@@ -325,10 +325,10 @@ class EnvConfig:
         bridge_frames: Frames the tracker lost (``valid`` false) are unknown: the reference
             holds the last valid frame over them and, over the last `bridge_frames` frames
             before the next valid one, moves on to it (linear in position and angle, along the
-            shorter arc in rotation; `hoic.envs.bridge`), and the simulation is not put back
-            on the input there. A stream waits this many more frames (the next valid frame
-            must have arrived); 0 holds the last valid frame over every gap, None uses lost
-            frames as they are (the authors').
+            shorter arc in rotation; `hoic.envs.bridge`); a simulation that loses the
+            reference there is put back on the bridge. A stream waits this many more frames
+            (the next valid frame must have arrived); 0 holds the last valid frame over every
+            gap, None uses lost frames as they are (the authors').
     """
 
     policy_frequency: float = 30.0

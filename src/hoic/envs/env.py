@@ -17,7 +17,6 @@ from numpy.typing import ArrayLike, NDArray
 from hoic.data.sequence import Sequence
 from hoic.envs import kernels
 from hoic.envs.action import action_size, lead_gains, pd_scales, wrench_scales
-from hoic.envs.bridge import MEASURED
 from hoic.envs.config import EnvConfig, RewardConfig
 from hoic.envs.grip import GripProbe
 from hoic.envs.observation import observation_size
@@ -123,9 +122,8 @@ class HOImitationEnv(gym.Env):
     An episode starts at a random frame of a random reference (every start frame of every
     reference equally likely, so longer references are drawn more often) with the hand and the
     object on the reference pose and finite-difference velocities, and runs to the end of that
-    reference (truncation) unless the motion leaves it (termination; not on a lost frame that
-    the reference bridges, `EnvConfig.bridge_frames`). One step is `EnvConfig.substeps`
-    simulator steps.
+    reference (truncation) unless the motion leaves it (termination). One step is
+    `EnvConfig.substeps` simulator steps.
 
     Args:
         object_name: Built-in or imported object.
@@ -616,8 +614,6 @@ class HOImitationEnv(gym.Env):
         info.update(zip(kernels.RECORD_NAMES, record, strict=True))
         reason_index = int(info.pop("termination_code"))
         reason = TERMINATION_REASONS[reason_index] if reason_index >= 0 else None
-        if reason is not None and ref.bridged[t] != MEASURED:
-            reason = None  # a lost frame's pose is a guess: the simulation runs on through it
         qp_code = int(info.pop("qp_code"))
         if self._physics_mode != kernels.PHYSICS_OFF:
             info["qp_status"] = kernels.QP_OUTCOMES[qp_code]

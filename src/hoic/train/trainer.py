@@ -8,6 +8,7 @@ import logging
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -525,7 +526,11 @@ def train_env(
         if folder is None:
             raise CheckpointError(f"--resume: {run_dir} holds no checkpoint")
         trainer.restore(folder)
-        logger.info("resuming %s at iteration %d", run_dir, trainer.iteration)
+        message = _resume_message(run_dir, folder, trainer)
+        if progress:
+            print(message, file=sys.stderr, flush=True)
+        else:
+            logger.info(message)
     else:
         _start_run(run_dir, config, name)
         trainer.save()  # iteration 0: a run folder always holds a checkpoint to resume
@@ -576,6 +581,27 @@ def train_env(
     if checkpoint is None or checkpoint.name != f"iter_{trainer.iteration:06d}":
         checkpoint = trainer.save()
     return TrainResult(run_dir, trainer.iteration, trainer.samples, checkpoint, interrupted)
+
+
+def _resume_message(run_dir: Path, folder: Path, trainer: Trainer) -> str:
+    """What a resume continues from, and what it discards: the iterations logged after the
+    checkpoint (a run killed between checkpoints) and the unfinished one."""
+    logged = []
+    path = run_dir / "progress.csv"
+    if path.is_file():
+        with open(path, newline="", encoding="utf-8") as f:
+            logged = [int(row["iteration"]) for row in csv.DictReader(f)]
+    later = sorted(i for i in logged if i > trainer.iteration)
+    discarded = (
+        f"iterations {later[0]}–{later[-1]} ({len(later)}, logged after the checkpoint) and any "
+        "unfinished one are discarded and run again"
+        if later
+        else "an unfinished iteration, if any, is discarded and run again"
+    )
+    return (
+        f"resuming {run_dir} from {folder.name} (iteration {trainer.iteration}, "
+        f"{trainer.samples:,} samples); {discarded}"
+    )
 
 
 class _TerminationError(BaseException):
