@@ -183,15 +183,17 @@ def pushes(draw: st.DrawFn) -> tuple[HandObjectState | None, dict[str, object]]:
     if step is not None:
         place["index"] = step  # relative: made absolute against the stream below
     if draw(st.integers(0, 9)) == 0:
-        place["timestamp"] = draw(floats)
+        place["timestamp"] = draw(st.one_of(floats, st.text(max_size=3), st.booleans()))
+    if draw(st.integers(0, 19)) == 0:
+        place["index"] = draw(st.one_of(floats, st.text(max_size=3), st.booleans()))
     return (None if draw(st.integers(0, 9)) == 0 else frame), place
 
 
 def _pushes(stream: _Stream, pushed: tuple[HandObjectState | None, dict[str, object]]) -> None:
     frame, place = pushed
     refiner = stream.refiner
-    if "index" in place:
-        place = {**place, "index": stream.next_index - 1 + int(place["index"])}  # type: ignore[call-overload]
+    if isinstance(place.get("index"), int) and not isinstance(place["index"], bool):
+        place = {**place, "index": stream.next_index - 1 + place["index"]}
     before = refiner.num_frames
     try:
         refined = refiner.push(frame, **place)  # type: ignore[arg-type]

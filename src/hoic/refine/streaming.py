@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from numbers import Integral, Real
 
 import numpy as np
 
@@ -176,9 +177,17 @@ class StreamingRefiner:
         """The frame's place in the stream (0: the first frame) and the field that gave it."""
         origin = self._origin
         expected = self._builder.num_frames
-        if timestamp is not None and not math.isfinite(timestamp):
+        if index is not None and (isinstance(index, bool) or not isinstance(index, Integral)):
             raise SequenceError(
-                "timestamp", f"is {timestamp}", "give each frame's time in seconds", expected
+                "index", f"is {index!r}", "number the frames with integers", expected
+            )
+        if timestamp is not None and (
+            isinstance(timestamp, bool)
+            or not isinstance(timestamp, Real)
+            or not math.isfinite(timestamp)
+        ):
+            raise SequenceError(
+                "timestamp", f"is {timestamp!r}", "give each frame's time in seconds", expected
             )
         if origin is None:
             return 0, "index" if index is not None or timestamp is None else "timestamp"
