@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -198,16 +199,37 @@ def test_ctrl_c_writes_a_checkpoint_at_exit(
     monkeypatch.chdir(tmp_path)
     original = Trainer.run_iteration
 
-    def interrupt_second(self: Trainer, pool: object) -> dict:
+    def interrupt_second(self: Trainer, pool: object, **options: object) -> dict:
         if self.iteration == 1:
             raise KeyboardInterrupt
-        return original(self, pool)
+        return original(self, pool, **options)
 
     monkeypatch.setattr(Trainer, "run_iteration", interrupt_second)
     config = dataclasses.replace(TINY, checkpoint_every=100)
     result = train("box", data_dir, tmp_path / "run", config, progress=False)
     assert result.interrupted and result.iterations == 1
     assert latest_checkpoint(tmp_path / "run").name == "iter_000001"
+
+
+def test_a_signal_during_the_update_stops_after_the_iteration_is_finished_and_logged(
+    data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hoic.train.ppo import PPOUpdate
+
+    monkeypatch.chdir(tmp_path)
+    original = PPOUpdate.step
+
+    def signalled_step(self: PPOUpdate, batch: object, iteration: int) -> dict:
+        if iteration == 1:
+            os.kill(os.getpid(), signal.SIGTERM)  # arrives while the learner changes its state
+        return original(self, batch, iteration)
+
+    monkeypatch.setattr(PPOUpdate, "step", signalled_step)
+    config = dataclasses.replace(TINY, checkpoint_every=100)
+    result = train("box", data_dir, tmp_path / "run", config, progress=False)
+    assert result.interrupted == signal.SIGTERM and result.iterations == 2
+    assert latest_checkpoint(tmp_path / "run").name == "iter_000002"
+    assert len((tmp_path / "run" / "progress.csv").read_text().splitlines()) == 1 + 2
 
 
 def test_exported_policy_acts_like_the_trained_one(

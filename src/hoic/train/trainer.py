@@ -399,11 +399,20 @@ class Trainer:
         stats["value/mean"] = float(values.mean())
         return batch, stats, obs.reshape(steps * envs, -1)
 
-    def run_iteration(self, pool: WorkerPool) -> dict[str, float]:
-        """Collects one batch and updates on it; returns the iteration's statistics."""
+    def run_iteration(
+        self, pool: WorkerPool, on_collected: Callable[[], None] | None = None
+    ) -> dict[str, float]:
+        """Collects one batch and updates on it; returns the iteration's statistics.
+
+        Args:
+            pool: The rollout workers.
+            on_collected: Called once the batch is in, before the trainer's state changes.
+        """
         tic = time.perf_counter()
         policy_state = {k: v.numpy() for k, v in self.policy.state_dict().items()}
         segments = pool.collect(policy_state, self.normalizer.state(), self.iteration)
+        if on_collected is not None:
+            on_collected()
         collected = time.perf_counter()
         batch, stats, raw_observations = self._batch(segments)
         assembled = time.perf_counter()
@@ -551,11 +560,12 @@ def train_env(
     checkpoint: Path | None = latest_checkpoint(run_dir)
     interrupted: signal.Signals | None = None
     pool: WorkerPool | None = None
-    previous = _stop_on_sigterm()
+    stop = _StopSignals()
+    stop.install()
     try:
         pool = start_pool(make_env, config)
         while trainer.samples < config.samples:
-            stats = trainer.run_iteration(pool)
+            stats = trainer.run_iteration(pool, on_collected=stop.defer)
             _log(writer, run_dir, trainer, stats)
             bar.update(min(int(stats["steps"]), config.samples - bar.n))
             bar.set_postfix(
@@ -563,8 +573,9 @@ def train_env(
             )
             if trainer.iteration % config.checkpoint_every == 0:
                 checkpoint = trainer.save()
-    except (KeyboardInterrupt, _TerminationError) as stop:
-        interrupted = signal.SIGTERM if isinstance(stop, _TerminationError) else signal.SIGINT
+            stop.allow()
+    except (KeyboardInterrupt, _StopError):
+        interrupted = stop.signal or signal.SIGINT
         logger.warning(
             "%s: saving a checkpoint of iteration %d (the unfinished iteration's samples are "
             "not kept)",
@@ -572,8 +583,7 @@ def train_env(
             trainer.iteration,
         )
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        stop.restore()
         if pool is not None:
             pool.close()
         bar.close()
@@ -604,20 +614,46 @@ def _resume_message(run_dir: Path, folder: Path, trainer: Trainer) -> str:
     )
 
 
-class _TerminationError(BaseException):
-    """SIGTERM arrived during training."""
+class _StopError(BaseException):
+    """SIGINT or SIGTERM stopped training."""
 
 
-def _raise_terminated(signum: int, frame: Any) -> None:
-    raise _TerminationError
+class _StopSignals:
+    """SIGINT and SIGTERM during training: raised at once while the workers collect (the
+    unfinished iteration is discarded), deferred while the learner updates, logs and saves, so
+    that the checkpoint written on a stop is always that of a finished, logged iteration and a
+    resume continues bit for bit. Python handles signals in the main thread only; elsewhere
+    nothing is installed and Ctrl-C stays a `KeyboardInterrupt`."""
 
+    def __init__(self) -> None:
+        self.signal: signal.Signals | None = None
+        self._deferring = False
+        self._previous: dict[signal.Signals, Any] = {}
 
-def _stop_on_sigterm() -> Any:
-    """Makes SIGTERM stop training as Ctrl-C does (with a checkpoint); returns the handler it
-    replaced, or None when not in the main thread (where Python cannot set handlers)."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _raise_terminated)
+    def install(self) -> None:
+        if threading.current_thread() is threading.main_thread():
+            for number in (signal.SIGINT, signal.SIGTERM):
+                self._previous[number] = signal.signal(number, self._handle)
+
+    def restore(self) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        self._previous.clear()
+
+    def defer(self) -> None:
+        """From now on a signal only marks the stop (the trainer's state is changing)."""
+        self._deferring = True
+
+    def allow(self) -> None:
+        """Stops now if a signal came while deferred; otherwise signals stop at once again."""
+        self._deferring = False
+        if self.signal is not None:
+            raise _StopError
+
+    def _handle(self, number: int, frame: Any) -> None:
+        self.signal = signal.Signals(number)
+        if not self._deferring:
+            raise _StopError
 
 
 def _log(writer: Any, run_dir: Path, trainer: Trainer, stats: dict[str, float]) -> None:
