@@ -28,12 +28,13 @@ from hoic.data import Sequence, load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs.reference import Reference
 from hoic.io_utils import write_text_atomic
-from hoic.policy import Policy, export_policy
+from hoic.policy import Policy
 from hoic.refine import RefinedFrame, StreamingRefiner, refine_sequence
 from hoic.refine.control import ControlLoop, policy_actor
 from hoic.refine.offline import run_loop
 from hoic.scene.state import frame_state
 from hoic.train import TrainConfig
+from hoic.train.export import export_policy
 from hoic.train.trainer import Trainer
 
 PAPER_MS_PER_FRAME = 8.0

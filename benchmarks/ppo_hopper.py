@@ -76,8 +76,9 @@ import torch
 from gymnasium.wrappers import ClipAction
 from numpy.typing import NDArray
 
-from hoic.policy import Policy, export_policy
+from hoic.policy import Policy
 from hoic.train import PPOConfig, Precision, TrainConfig
+from hoic.train.export import export_policy
 
 ENV_ID = "Hopper-v5"
 EVAL_SEED = 10_000
@@ -163,7 +164,7 @@ def hoic_config(samples: int, seed: int, log_std: float) -> TrainConfig:
 
 def hoic_policy(run_dir: Path) -> Action:
     """The deterministic policy of a hoic run's latest checkpoint, exported as a user would
-    (`hoic.policy.export_policy`), with its normaliser."""
+    (`hoic.train.export.export_policy`), with its normaliser."""
     _, meta = export_policy(run_dir, run_dir / "policy")
     policy = Policy.load(meta)
 

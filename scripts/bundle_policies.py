@@ -22,7 +22,8 @@ from typing import Any
 
 from hoic.envs import EnvConfig
 from hoic.io_utils import write_text_atomic
-from hoic.policy import Policy, export_policy
+from hoic.policy import Policy
+from hoic.train.export import export_policy
 
 BUNDLED = Path(__file__).resolve().parents[1] / "src" / "hoic" / "policy" / "bundled"
 MAX_BYTES = 10 * 1024 * 1024

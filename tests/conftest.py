@@ -26,8 +26,8 @@ def _isolated_hoic_dirs(
 def untrained_box_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """An untrained box policy (seeded weights, small networks), exported like a trained one;
     the path to pass to `Policy.load` or ``--policy``."""
-    from hoic.policy import export_policy
     from hoic.train import PPOConfig, TrainConfig
+    from hoic.train.export import export_policy
     from hoic.train.trainer import Trainer
 
     folder = tmp_path_factory.mktemp("policy")

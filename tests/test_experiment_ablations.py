@@ -117,9 +117,10 @@ def test_refinement_uses_the_policys_own_future_frames(tmp_path: Path) -> None:
     from hoic.data.bundled import bundled_sequences
     from hoic.envs.action import action_size
     from hoic.envs.observation import observation_size
-    from hoic.policy import Policy, export_policy
+    from hoic.policy import Policy
     from hoic.refine import StreamingRefiner, refine_sequence
     from hoic.train import PPOConfig
+    from hoic.train.export import export_policy
     from hoic.train.trainer import Trainer
 
     clip = load_sequence(bundled_sequences("box")[0]).slice_frames(0, 12)

@@ -21,11 +21,12 @@ from hoic.config_io import config_from_dict, config_to_dict
 from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import ConfigError, SequenceError
-from hoic.policy import Policy, describe_policy, export_policy
+from hoic.policy import Policy, describe_policy
 from hoic.train import PPOConfig, TrainConfig
 from hoic.train.checkpoint import CheckpointError, latest_checkpoint, load_checkpoint
 from hoic.train.config import CompensationDecay
-from hoic.train.inference import NumpyMLP
+from hoic.train.export import export_policy
+from hoic.train.inference import load_weights, numpy_mlp
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
 from hoic.train.ppo import clipped_surrogate, gae
@@ -253,7 +254,7 @@ def test_exported_policy_acts_like_the_trained_one(
     obs = np.random.default_rng(0).normal(0.0, 1.0, (7, 617))
     with torch.no_grad():
         expected = network(torch.from_numpy(normalizer.normalize(obs))).numpy()
-    np.testing.assert_array_equal(policy.act(obs), expected)
+    np.testing.assert_allclose(policy.act(obs), expected, rtol=1e-5, atol=1e-6)  # numpy's forward
 
 
 def test_bad_input_fails_before_any_work(data_dir: Path, tmp_path: Path) -> None:
@@ -355,14 +356,14 @@ def test_compiled_policy_forward_matches_pytorch() -> None:
     with torch.no_grad():
         for p in policy.parameters():
             p.add_(0.1 * torch.randn_like(p))
-    compiled = NumpyMLP(policy.mean)
+    compiled = numpy_mlp(policy.mean)
     x = np.random.default_rng(1).normal(0.0, 1.0, (5, 617)).astype(np.float32)
     with torch.no_grad():
         expected = policy(torch.from_numpy(x)).numpy()
         np.testing.assert_allclose(compiled(x), expected, rtol=1e-5, atol=1e-5)
         for p in policy.parameters():
             p.mul_(0.5)
-        compiled.load(policy.mean)
+        load_weights(compiled, policy.mean)
         np.testing.assert_allclose(
             compiled(x), policy(torch.from_numpy(x)).numpy(), rtol=1e-5, atol=1e-5
         )

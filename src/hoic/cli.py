@@ -278,7 +278,7 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _policy_export(args: argparse.Namespace) -> None:
-    from hoic.policy import export_policy
+    from hoic.train.export import export_policy
 
     tensors, meta = export_policy(args.run, args.out)
     print(f"wrote {tensors} and {meta}")
@@ -667,6 +667,17 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_EXTRAS = {
+    "torch": "train",
+    "tensorboard": "train",
+    "threadpoolctl": "train",
+    "ray": "cluster",
+    "stable_baselines3": "bench",
+    "torchrl": "bench",
+}
+"""The optional dependencies by top-level module, and the extra that installs each."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the `hoic` command; returns the exit status."""
     # Offscreen rendering without a display; must happen before mujoco is imported.
@@ -680,6 +691,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.handler(args)
     except HoicError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 2
+    except ModuleNotFoundError as err:
+        extra = _EXTRAS.get((err.name or "").split(".")[0])
+        if extra is None:
+            raise
+        print(
+            f"error: this command needs {err.name}, part of hoic's {extra!r} extra; install "
+            f"it with: pip install 'hoic[{extra}]'",
+            file=sys.stderr,
+        )
         return 2
     except OSError as err:  # an output that cannot be written, a full disk
         print(f"error: {err.strerror or err}: {err.filename or ''}".rstrip(": "), file=sys.stderr)

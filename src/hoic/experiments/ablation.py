@@ -507,7 +507,7 @@ def run_ablation(
     from hoic.data.bundled import bundled_sequences
     from hoic.evaluate.metrics import MetricsConfig
     from hoic.evaluate.runner import EvaluationConfig
-    from hoic.policy import export_policy
+    from hoic.train.export import export_policy
 
     chosen = tuple(ablation.variants) if variants is None else variants
     ablation.check_variants(chosen)

@@ -70,7 +70,9 @@ class NumpyMLP:
                     f"layer {k} takes {np.shape(w)[1]} inputs, layer {k - 1} gives "
                     f"{np.shape(weights[k - 1])[0]}"
                 )
-        self.weights = tuple(np.ascontiguousarray(np.transpose(w), dtype=np.float32) for w in weights)
+        self.weights = tuple(
+            np.ascontiguousarray(np.transpose(w), dtype=np.float32) for w in weights
+        )
         self.biases = tuple(np.array(b, dtype=np.float32) for b in biases)
         self._buffers: dict[int, tuple[FloatArray, ...]] = {}
 
@@ -78,6 +80,11 @@ class NumpyMLP:
     def sizes(self) -> tuple[int, ...]:
         """The layer widths, input first."""
         return (self.weights[0].shape[0], *(w.shape[1] for w in self.weights))
+
+    def copy(self) -> NumpyMLP:
+        """An MLP of the same weights with buffers of its own (one per caller: the buffers make
+        a call unsafe to share between threads)."""
+        return NumpyMLP([np.transpose(w) for w in self.weights], self.biases)
 
     def set_weights(self, weights: Sequence[NDArray], biases: Sequence[NDArray]) -> None:
         """Copies new weights (out, in) and biases of the same shapes in."""

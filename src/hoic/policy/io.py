@@ -1,4 +1,5 @@
-"""Export of a training run's policy and its loading for inference."""
+"""The policy file format (``NAME.safetensors`` + ``NAME.json``) and its loading for inference,
+in numpy (no PyTorch: a refinement needs none; `hoic.train.export` writes the files)."""
 
 from __future__ import annotations
 
@@ -9,21 +10,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
 from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
+from safetensors.numpy import load_file
 
-from hoic.config_io import config_from_dict, config_to_dict
+from hoic.config_io import config_from_dict
 from hoic.envs import EnvConfig
 from hoic.envs.action import action_size
 from hoic.envs.observation import observation_size
 from hoic.errors import HoicError
-from hoic.io_utils import atomic_path, write_text_atomic
-from hoic.train.checkpoint import latest_checkpoint, load_checkpoint, prefixed
-from hoic.train.config import TrainConfig
-from hoic.train.networks import GaussianPolicy
-from hoic.train.normalizer import RunningNormalizer, normalize
+from hoic.policy.inference import NumpyMLP, normalize
 
 FORMAT = "hoic.policy/1"
 
@@ -55,60 +51,13 @@ class PolicyError(HoicError):
     """A policy file is missing, corrupted or not a hoic policy."""
 
 
-def _paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
+def policy_paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:
+    """The weights' and the description's paths of a policy named ``NAME``, ``NAME.json`` or
+    ``NAME.safetensors``."""
     base = Path(path)
     if base.suffix in (".json", ".safetensors"):
         base = base.with_suffix("")
     return base.with_suffix(".safetensors"), base.with_suffix(".json")
-
-
-def export_policy(
-    run_dir: str | os.PathLike[str], out: str | os.PathLike[str]
-) -> tuple[Path, Path]:
-    """Writes the inference policy of a run's latest checkpoint.
-
-    Args:
-        run_dir: A training run folder.
-        out: The output name; ``OUT.safetensors`` and ``OUT.json`` are written (atomically).
-
-    Returns:
-        The two paths.
-    """
-    folder = latest_checkpoint(run_dir)
-    if folder is None:
-        raise PolicyError(f"{run_dir} holds no training checkpoint; pass a hoic train run folder")
-    tensors, _, state = load_checkpoint(folder)
-    config = config_from_dict(TrainConfig, state["config"])
-    weights = prefixed(tensors, "policy.")
-    normalizer = RunningNormalizer(0)
-    normalizer.load_state({k: v.numpy() for k, v in prefixed(tensors, "normalizer.").items()})
-    weights["normalizer.mean"] = torch.from_numpy(normalizer.mean)
-    weights["normalizer.std"] = torch.from_numpy(normalizer.std)
-    layers = sorted(
-        (k for k in weights if k.startswith("mean.") and k.endswith(".weight")),
-        key=lambda k: int(k.split(".")[1]),
-    )  # the sizes come from the weights, so runs of `train_env` on any env export too
-    meta = {
-        "format": FORMAT,
-        "object": state["object"],
-        "observation_size": int(weights[layers[0]].shape[1]),
-        "action_size": int(weights[layers[-1]].shape[0]),
-        "hidden": list(config.ppo.policy_hidden),
-        "log_std": config.ppo.log_std,
-        "observation_clip": config.ppo.observation_clip,
-        "env": config_to_dict(config.run_env),
-        "training": {
-            "iterations": state["iteration"],
-            "samples": state["samples"],
-            "wall_s": state["wall_s"],
-            "git_commit": state.get("git_commit"),
-        },
-    }
-    tensor_path, json_path = _paths(out)
-    with atomic_path(tensor_path) as tmp:
-        save_file({k: v.contiguous() for k, v in weights.items()}, str(tmp))
-    write_text_atomic(json_path, json.dumps(meta, indent=1))
-    return tensor_path, json_path
 
 
 def _read_meta(json_path: Path) -> dict[str, Any]:
@@ -155,41 +104,52 @@ class Policy:
         object_name: The object it was trained for.
         env_config: The env configuration it expects (observation layout, action scales).
         meta: The whole JSON description.
+        mean_network: The network of the action's mean (the Gaussian policy's mean MLP).
+        normalizer_mean: The observation normaliser's mean (O,).
+        normalizer_std: Its standard deviation (O,).
     """
 
     object_name: str
     env_config: EnvConfig
     meta: dict[str, Any]
-    network: GaussianPolicy
+    mean_network: NumpyMLP
     normalizer_mean: NDArray[np.float64]
     normalizer_std: NDArray[np.float64]
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Policy:
-        """Loads ``PATH.safetensors`` + ``PATH.json`` (either name, or the stem)."""
-        tensor_path, json_path = _paths(path)
+        """Loads ``PATH.safetensors`` + ``PATH.json`` (either name, or the stem).
+
+        Raises:
+            PolicyError: A file is missing or corrupted, or the weights do not match the
+                description.
+        """
+        tensor_path, json_path = policy_paths(path)
         meta = _read_meta(json_path)
         try:
             tensors = load_file(str(tensor_path))
-            network = GaussianPolicy(
-                meta["observation_size"], meta["action_size"], meta["hidden"], meta["log_std"]
-            )
-            mean, std = tensors.pop("normalizer.mean"), tensors.pop("normalizer.std")
-            network.load_state_dict(tensors)
-        except (OSError, SafetensorError, KeyError, RuntimeError) as error:
+            mean, std = tensors["normalizer.mean"], tensors["normalizer.std"]
+            network = _mean_network(tensors)
+        except (OSError, SafetensorError, KeyError, ValueError) as error:
             raise PolicyError(
                 f"{tensor_path}: missing or corrupted policy weights ({error})"
             ) from None
-        network.eval()
+        sizes = (meta["observation_size"], *meta["hidden"], meta["action_size"])
+        if network.sizes != tuple(sizes) or {mean.shape, std.shape} != {(sizes[0],)}:
+            raise PolicyError(
+                f"{tensor_path}: the weights' layer sizes {list(network.sizes)} (normaliser "
+                f"{list(mean.shape)}) differ from {json_path.name}'s {list(sizes)}; export the "
+                "policy again with hoic policy export"
+            )
         env = config_from_dict(EnvConfig, _with_fields_added_later(meta["env"], FIELDS_ADDED_LATER))
         _check_sizes(meta, env, json_path)
         return cls(
             object_name=meta["object"],
             env_config=env,
             meta=meta,
-            network=network,
-            normalizer_mean=mean.numpy(),
-            normalizer_std=std.numpy(),
+            mean_network=network,
+            normalizer_mean=mean.astype(np.float64),
+            normalizer_std=std.astype(np.float64),
         )
 
     @property
@@ -199,16 +159,30 @@ class Policy:
         return max(int(self.meta["training"]["iterations"]) - 1, 0)
 
     def act(self, observation: NDArray) -> NDArray[np.float32]:
-        """The mean action (..., A) for raw observations (..., O)."""
+        """The mean action (B, A) for raw observations (B, O)."""
         clip = float(self.meta["observation_clip"])
         normalized = normalize(observation, self.normalizer_mean, self.normalizer_std, clip)
-        with torch.no_grad():
-            return self.network(torch.from_numpy(normalized)).numpy()
+        return self.mean_network(normalized)
+
+
+def _mean_network(tensors: dict[str, NDArray]) -> NumpyMLP:
+    """The mean MLP of the file's ``mean.K.weight`` / ``mean.K.bias`` tensors (PyTorch's
+    `nn.Sequential` numbering: linear layers at even K, GELU between them)."""
+    layers = sorted(
+        int(key.split(".")[1])
+        for key in tensors
+        if key.startswith("mean.") and key.endswith("weight")
+    )
+    if not layers:
+        raise KeyError("no mean.K.weight tensors")
+    return NumpyMLP(
+        [tensors[f"mean.{k}.weight"] for k in layers], [tensors[f"mean.{k}.bias"] for k in layers]
+    )
 
 
 def describe_policy(path: str | os.PathLike[str]) -> str:
     """A human-readable summary of a policy file."""
-    meta = _read_meta(_paths(path)[1])
+    meta = _read_meta(policy_paths(path)[1])
     training = meta["training"]
     env = meta["env"]
     network = f"{meta['observation_size']} -> {meta['hidden']} -> {meta['action_size']} (GELU)"

@@ -23,11 +23,10 @@ from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.envs.reference import Reference
 from hoic.errors import ConfigError
 from hoic.policy import Policy
+from hoic.policy.inference import normalize
 from hoic.rotations import quat_normalize
 from hoic.scene.build import Scene
 from hoic.scene.state import HandObjectState, read_state
-from hoic.train.inference import NumpyMLP
-from hoic.train.normalizer import normalize
 
 FloatArray = NDArray[np.float64]
 Actor = Callable[[NDArray[np.float32]], NDArray]
@@ -67,8 +66,8 @@ class RefinedFrame:
 
 
 def policy_actor(policy: Policy) -> Actor:
-    """The policy's deterministic action (its mean), through `NumpyMLP`."""
-    mean = NumpyMLP(policy.network.mean)
+    """The policy's deterministic action (its mean), through `hoic.policy.inference.NumpyMLP`."""
+    mean = policy.mean_network.copy()
     mu = policy.normalizer_mean.astype(np.float32)
     sigma = policy.normalizer_std.astype(np.float32)
     clip = float(policy.meta["observation_clip"])

@@ -5,17 +5,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from hoic.policy.inference import normalize
+
 FloatArray = NDArray[np.float64]
-
-
-def normalize(
-    observation: NDArray, mean: NDArray, std: NDArray, clip: float
-) -> NDArray[np.float32]:
-    """(o − μ)/σ clipped to ± clip, in float32 (the one normalisation of training and
-    inference)."""
-    out = np.asarray(observation, dtype=np.float32) - mean.astype(np.float32)
-    out *= (1.0 / std).astype(np.float32)
-    return np.clip(out, -clip, clip, out=out)
 
 
 class RunningNormalizer:

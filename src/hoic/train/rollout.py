@@ -24,7 +24,7 @@ from hoic.envs.kernels import ERROR_NAMES
 from hoic.envs.reward import REWARD_TERMS
 from hoic.envs.termination import TERMINATION_REASONS
 from hoic.train.config import TrainConfig
-from hoic.train.inference import NumpyMLP
+from hoic.train.inference import load_weights, numpy_mlp
 from hoic.train.memory import retain_freed_memory
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
@@ -113,7 +113,7 @@ class RolloutWorker:
             obs_size, self.num_actions, config.ppo.policy_hidden, config.ppo.log_std
         )
         self.policy.eval()
-        self.mean = NumpyMLP(self.policy.mean)
+        self.mean = numpy_mlp(self.policy.mean)
         self.normalizer = RunningNormalizer(obs_size, config.ppo.observation_clip)
 
     def collect(
@@ -131,7 +131,7 @@ class RolloutWorker:
         """
         started = time.perf_counter()
         self.policy.load_state_dict({k: torch.from_numpy(v) for k, v in policy_state.items()})
-        self.mean.load(self.policy.mean)
+        load_weights(self.mean, self.policy.mean)
         self.normalizer.load_state(normalizer_state)
         steps, envs = self.config.steps_per_env, self.envs
         m = len(envs)

@@ -1,0 +1,35 @@
+#!/usr/bin/env sh
+# The light install: `pip install .` alone (no extras) into a fresh virtual environment must
+# refine a bundled sequence with a shipped policy and evaluate it, without PyTorch, and a
+# command that needs an extra must name it. Prints the install's time and size.
+set -eu
+cd "$(dirname "$0")/.."
+PYTHON="${PYTHON:-python3}"
+WORK="$(mktemp -d)"
+trap 'rm -rf "$WORK"' EXIT
+started=$(date +%s)
+"$PYTHON" -m venv "$WORK/venv"
+"$WORK/venv/bin/python" -m pip install --quiet --upgrade pip
+"$WORK/venv/bin/python" -m pip install --quiet .
+installed=$(date +%s)
+echo "light install: $((installed - started)) s, $(du -sm "$WORK/venv" | cut -f1) MB"
+BIN="$WORK/venv/bin"
+if "$BIN/python" -c "import torch" 2>/dev/null; then
+  echo "error: the light install pulled in PyTorch" >&2
+  exit 1
+fi
+INPUT="$("$BIN/python" -c "from hoic.data.bundled import bundled_sequences; print(bundled_sequences('box')[0])")"
+export MUJOCO_GL="${MUJOCO_GL:-egl}"
+run() {  # a command's output only when it fails (its progress bars are long)
+  "$@" > "$WORK/out.txt" 2>&1 || { cat "$WORK/out.txt" >&2; exit 1; }
+}
+run "$BIN/hoic" refine --policy box --input "$INPUT" --out "$WORK/refined.npz"
+run "$BIN/hoic" evaluate --input "$INPUT" --refined "$WORK/refined.npz" --out "$WORK/report"
+grep -q "| metric | input | hoic |" "$WORK/out.txt"
+test -s "$WORK/report/compare.mp4"
+if "$BIN/hoic" train --object box --data "$WORK" --out "$WORK/run" 2> "$WORK/train.txt"; then
+  echo "error: hoic train ran without the train extra" >&2
+  exit 1
+fi
+grep -q "pip install 'hoic\[train\]'" "$WORK/train.txt" || { cat "$WORK/train.txt" >&2; exit 1; }
+echo "light install: refine and evaluate ran without PyTorch; hoic train names its extra"
