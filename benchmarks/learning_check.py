@@ -23,7 +23,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from hoic.data.benchmark import plan_for_minutes, write_split
+from hoic.benchmark.splits import plan_for_minutes, write_split
 from hoic.io_utils import write_text_atomic
 from hoic.train import TrainConfig
 from hoic.train.checkpoint import latest_checkpoint

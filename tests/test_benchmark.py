@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hoic.benchmark.splits import SplitPlan, plan_for_minutes, sequence_seed, write_split
 from hoic.cli import main
 from hoic.data import load_sequence
-from hoic.data.benchmark import SplitPlan, plan_for_minutes, sequence_seed, write_split
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import ConfigError
 
@@ -67,7 +67,7 @@ def test_sequence_seeds_differ_by_object_split_and_number() -> None:
 
 
 def test_default_plan_has_ten_test_and_five_validation_minutes_per_object() -> None:
-    from hoic.data.benchmark import DEFAULT_PLAN
+    from hoic.benchmark.splits import DEFAULT_PLAN
 
     for name in ("box", "bottle", "banana"):
         counts = {p.split: p.count for p in DEFAULT_PLAN if p.object == name}

@@ -11,11 +11,11 @@ import pytest
 
 from hoic import constants as C
 from hoic.assets.hand import finger_axis_elevation
-from hoic.data.synth import PROGRAMS, GroundTruthPhysics, SynthConfig, generate_ground_truth
-from hoic.data.synth.generate import _Manipulator
-from hoic.data.synth.grasp import ContactReader, find_grasp
-from hoic.data.synth.physics import build_ground_truth_scene
-from hoic.data.synth.programs import PROGRAM_FUNCTIONS, ProgramStart
+from hoic.benchmark.synth import PROGRAMS, GroundTruthPhysics, SynthConfig, generate_ground_truth
+from hoic.benchmark.synth.generate import _Manipulator
+from hoic.benchmark.synth.grasp import ContactReader, find_grasp
+from hoic.benchmark.synth.physics import build_ground_truth_scene
+from hoic.benchmark.synth.programs import PROGRAM_FUNCTIONS, ProgramStart
 from hoic.data.validate import validate_sequence
 from hoic.rotations import quat_conjugate, quat_multiply, quat_to_matrix
 from hoic.scene import HandObjectState, set_state
@@ -180,7 +180,7 @@ def test_regrasp_lifts_one_finger_at_a_time() -> None:
 def test_a_recorded_frame_is_one_state_of_the_simulation() -> None:
     """After `mj_step`, MuJoCo's body poses still belong to the state before the step; the
     recorded palm must be the palm of the recorded joint angles, not one substep behind."""
-    from hoic.data.synth.generate import _Recording
+    from hoic.benchmark.synth.generate import _Recording
 
     manipulator, _ = _held_box()
     scene = manipulator.scene
@@ -200,7 +200,7 @@ def test_a_recorded_frame_is_one_state_of_the_simulation() -> None:
 def test_ground_truth_passes_its_own_physics_audit() -> None:
     """The generator's truth is physical by the audit's measure (both criteria), and every
     frame carries the servo targets that made it."""
-    from hoic.data.benchmark import sequence_seed
+    from hoic.benchmark.splits import sequence_seed
     from hoic.physics.audit import audit_sequence
 
     config = SynthConfig(duration=15.0)

@@ -12,9 +12,7 @@ import numpy as np
 import pytest
 
 from hoic import constants as C
-from hoic.data import Sequence, load_sequence, save_sequence, validate_sequence
-from hoic.data.sequence import POSE_FIELDS
-from hoic.data.tracker import (
+from hoic.benchmark.tracker import (
     ARTEFACTS,
     PRESETS,
     ChannelStd,
@@ -25,6 +23,8 @@ from hoic.data.tracker import (
     move_contact_points,
     strip_ground_truth,
 )
+from hoic.data import Sequence, load_sequence, save_sequence, validate_sequence
+from hoic.data.sequence import POSE_FIELDS
 from hoic.errors import ConfigError, SequenceError, SequenceWarning
 from hoic.physics.contacts import geom_roles, hand_object_contacts
 from hoic.rotations import (

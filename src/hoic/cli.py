@@ -79,7 +79,7 @@ def _generation_options(args: argparse.Namespace) -> dict[str, object]:
 
 
 def _data_synth(args: argparse.Namespace) -> None:
-    from hoic.data.benchmark import plan_for_minutes, write_split
+    from hoic.benchmark.splits import plan_for_minutes, write_split
 
     plan = plan_for_minutes(args.object, args.split, args.minutes, args.duration)
     index = write_split(plan, args.out, **_generation_options(args))
@@ -91,7 +91,7 @@ def _data_synth(args: argparse.Namespace) -> None:
 def _data_benchmark(args: argparse.Namespace) -> None:
     import time
 
-    from hoic.data.benchmark import write_benchmark
+    from hoic.benchmark.splits import write_benchmark
 
     started = time.perf_counter()
     index = write_benchmark(args.out, **_generation_options(args))

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 FORMAT = "hoic.sequence/1"
 
 FINGERS: tuple[str, ...] = ("index", "middle", "ring", "little", "thumb")
@@ -74,6 +76,18 @@ HAND_JOINT_RANGES: dict[str, tuple[float, float]] = {
     "thumb_mcp": (-0.9, 0.2),
     "thumb_ip": (-0.9, 0.1),
 }
+
+
+def _limits(side: int) -> np.ndarray:
+    limits = np.array([HAND_JOINT_RANGES[name][side] for name in HAND_JOINTS])
+    limits.setflags(write=False)
+    return limits
+
+
+JOINT_LOWER = _limits(0)
+"""Lower limits of the 20 finger angles (20,), rad, `HAND_JOINTS` order (read-only)."""
+JOINT_UPPER = _limits(1)
+"""Upper limits of the 20 finger angles (20,), rad, `HAND_JOINTS` order (read-only)."""
 
 ROOT_SLIDE_RANGES: dict[str, tuple[float, float]] = {
     "root_x": (-2.0, 2.0),

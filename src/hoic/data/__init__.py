@@ -1,7 +1,7 @@
 """The `hoic.sequence/1` format: one hand-object sequence per ``.npz`` file.
 
-This package is upstream of the rest of hoic: it imports nothing from the asset, scene, physics or
-render packages.
+The file format alone: this package imports nothing from the rest of hoic but its base modules
+(docs/architecture.md). The benchmark that writes sequence files is `hoic.benchmark`.
 """
 
 from hoic.data.io import is_refined_sequence, load_sequence, save_sequence, sequence_files

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hoic.constants import FORMAT, HAND_JOINT_RANGES, HAND_JOINTS
+from hoic.constants import FORMAT, HAND_JOINT_RANGES, HAND_JOINTS, JOINT_LOWER, JOINT_UPPER
 from hoic.data.sequence import (
     CAMERA_FIELDS,
     EXTRA_WIDTHS,
@@ -432,8 +432,7 @@ def _check_metres(name: str, positions: NDArray[np.float64]) -> None:
 
 def _clip_joints(name: str, angles: NDArray[np.float64]) -> tuple[NDArray[np.float64], str]:
     """Returns the angles clipped to the joint ranges and a warning message ('' if none)."""
-    lower = np.array([HAND_JOINT_RANGES[j][0] for j in HAND_JOINTS])
-    upper = np.array([HAND_JOINT_RANGES[j][1] for j in HAND_JOINTS])
+    lower, upper = JOINT_LOWER, JOINT_UPPER
     excess = np.maximum(lower - angles, angles - upper)
     if excess.max() <= 0.0:
         return angles, ""

@@ -30,7 +30,6 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-_JOINT_LOW, _JOINT_HIGH = np.array([C.HAND_JOINT_RANGES[name] for name in C.HAND_JOINTS]).T
 _RAW = ("root_pos", "root_quat", "joints", "obj_pos", "obj_quat")
 """The input's pose fields of one frame, as `ReferenceBuilder.append` takes them."""
 
@@ -344,7 +343,7 @@ def smooth_pose_tracks(
         )
         for name, pose, window in zip(_RAW, poses, windows, strict=True)
     ]
-    smooth[2] = np.clip(smooth[2], _JOINT_LOW, _JOINT_HIGH)
+    smooth[2] = np.clip(smooth[2], C.JOINT_LOWER, C.JOINT_UPPER)
     return smooth
 
 

@@ -65,9 +65,9 @@ from numpy.typing import NDArray
 from hoic import constants as C
 from hoic.assets.hand import root_hinge_angles
 from hoic.config import HandConfig, SceneConfig
+from hoic.constants import JOINT_LOWER, JOINT_UPPER
 from hoic.data.sequence import POSE_FIELDS, Sequence
 from hoic.data.smoothing import smooth_rotations, smooth_values
-from hoic.data.tracker.config import JOINT_LOWER, JOINT_UPPER
 from hoic.data.validate import validate_sequence
 from hoic.errors import ConfigError
 from hoic.physics.penetration import object_sdf

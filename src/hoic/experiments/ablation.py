@@ -210,7 +210,7 @@ def training_data(config: AblationConfig, out: Path, data: Path | None) -> Path:
     """`data`, or the benchmark's train clips written into ``out/data`` (once)."""
     if data is not None:
         return data
-    from hoic.data.benchmark import plan_for_minutes, write_split
+    from hoic.benchmark.splits import plan_for_minutes, write_split
 
     folder = out / "data"
     plan = plan_for_minutes(config.object_name, "train", config.train_minutes, config.clip_seconds)

@@ -61,7 +61,7 @@ GROUND_TRUTH_GAINS: dict[str, Any] = {
     "scene.hand.wrist_gains": PDGains(30.0, 1.5, 20.0),
     "scene.hand.finger_gains": PDGains(2.0, 0.08, 1.5),
 }
-"""The servos of the benchmark's simulated hand (`hoic.data.synth.config.GroundTruthModel`)."""
+"""The servos of the benchmark's simulated hand (`hoic.benchmark.synth.config.GroundTruthModel`)."""
 
 
 def _contacts(condim: int, friction: float, torsional: float = 0.0015) -> dict[str, Any]:

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from hoic.data.tracker.config import JOINT_LOWER, JOINT_UPPER
+from hoic.constants import JOINT_LOWER, JOINT_UPPER
 from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.envs.reference import Reference
 from hoic.errors import ConfigError

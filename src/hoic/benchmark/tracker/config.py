@@ -27,12 +27,6 @@ CHANNELS: tuple[str, ...] = (
 )
 """Noise channels, in the order their random draws are made."""
 
-JOINT_LOWER = np.array([C.HAND_JOINT_RANGES[j][0] for j in C.HAND_JOINTS])
-"""Lower limits of the 20 finger angles (20,), rad, `constants.HAND_JOINTS` order."""
-
-JOINT_UPPER = np.array([C.HAND_JOINT_RANGES[j][1] for j in C.HAND_JOINTS])
-"""Upper limits of the 20 finger angles (20,), rad, `constants.HAND_JOINTS` order."""
-
 
 # ----------------------------------------------------------------------------------------------
 # Validation

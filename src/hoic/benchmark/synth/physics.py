@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hoic.benchmark.synth.config import GroundTruthModel, PhysicsPerturbation
 from hoic.config import ContactConfig, FrictionCone, HandConfig, SceneConfig
-from hoic.data.synth.config import GroundTruthModel, PhysicsPerturbation
 from hoic.scene import Scene, build_scene
 
 

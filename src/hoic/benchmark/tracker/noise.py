@@ -12,15 +12,15 @@ from numpy.typing import NDArray
 from scipy.signal import lfilter
 
 from hoic import constants as C
-from hoic.data.sequence import POSE_FIELDS
-from hoic.data.tracker.config import (
+from hoic.benchmark.tracker.config import (
     CHANNELS,
     ChannelStd,
     DriftConfig,
     DropoutConfig,
     HandSizeConfig,
 )
-from hoic.data.tracker.intervals import renewal, runs
+from hoic.benchmark.tracker.intervals import renewal, runs
+from hoic.data.sequence import POSE_FIELDS
 from hoic.rotations import quat_from_rotvec, quat_multiply, quat_to_matrix
 
 FloatArray = NDArray[np.float64]

@@ -37,7 +37,7 @@ ground-truth contacts), `noise` (drift, jitter, lag, dropouts, the reported hand
 (`corrupt`).
 """
 
-from hoic.data.tracker.config import (
+from hoic.benchmark.tracker.config import (
     ARTEFACTS,
     CHANNELS,
     PRESETS,
@@ -52,9 +52,9 @@ from hoic.data.tracker.config import (
     SlidingConfig,
     TrackerConfig,
 )
-from hoic.data.tracker.contacts import move_contact_points
-from hoic.data.tracker.events import TrackerEvents
-from hoic.data.tracker.model import MODEL, corrupt, corrupt_with_events, strip_ground_truth
+from hoic.benchmark.tracker.contacts import move_contact_points
+from hoic.benchmark.tracker.events import TrackerEvents
+from hoic.benchmark.tracker.model import MODEL, corrupt, corrupt_with_events, strip_ground_truth
 
 __all__ = [
     "ARTEFACTS",

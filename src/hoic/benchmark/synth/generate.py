@@ -23,17 +23,17 @@ from numpy.typing import NDArray
 from hoic import __version__
 from hoic import constants as C
 from hoic.assets.hand import root_hinge_angles
-from hoic.data.sequence import SERVO_TARGETS, Sequence
-from hoic.data.synth.config import SynthConfig
-from hoic.data.synth.grasp import (
+from hoic.benchmark.synth.config import SynthConfig
+from hoic.benchmark.synth.grasp import (
     ContactReader,
     GenerationError,
     Grasp,
     find_grasp,
     object_in_palm,
 )
-from hoic.data.synth.physics import GroundTruthPhysics, build_ground_truth_scene
-from hoic.data.synth.programs import ProgramStart, Segment, draw_segment, probe_segments
+from hoic.benchmark.synth.physics import GroundTruthPhysics, build_ground_truth_scene
+from hoic.benchmark.synth.programs import ProgramStart, Segment, draw_segment, probe_segments
+from hoic.data.sequence import SERVO_TARGETS, Sequence
 from hoic.physics.audit import Motion, audit_motion
 from hoic.scene import Scene
 
@@ -42,8 +42,6 @@ logger = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-_JOINT_LOW = np.array([C.HAND_JOINT_RANGES[j][0] for j in C.HAND_JOINTS])
-_JOINT_HIGH = np.array([C.HAND_JOINT_RANGES[j][1] for j in C.HAND_JOINTS])
 _BACKTRACK_AFTER = 4
 """Failed programs in a row after which the last successful one is undone too."""
 _MIN_HAND_CONTACT_GAP = 3
@@ -53,7 +51,7 @@ _MIN_HAND_CONTACT_GAP = 3
 def _stored_joints(joints: FloatArray) -> FloatArray:
     """Finger angles (T, 20) clipped to their ranges, as a sequence file holds them: MuJoCo's
     soft joint limits let a squeezing finger pass its range by ~0.01 rad."""
-    return np.clip(joints, _JOINT_LOW, _JOINT_HIGH)
+    return np.clip(joints, C.JOINT_LOWER, C.JOINT_UPPER)
 
 
 @dataclass(frozen=True)
@@ -296,7 +294,7 @@ def _sequence(
 ) -> Sequence:
     meta = {
         "source": "hoic synthetic ground truth",
-        "generator": "hoic.data.synth",
+        "generator": "hoic.benchmark.synth",
         "hoic_version": __version__,
         "seed": seed,
         "hand_scale": physics.hand_scale,

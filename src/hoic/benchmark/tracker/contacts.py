@@ -17,16 +17,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hoic import constants as C
+from hoic.benchmark.tracker.config import LiftConfig, PushInConfig, SlidingConfig
+from hoic.benchmark.tracker.events import TrackerEvents
+from hoic.benchmark.tracker.intervals import ramp_weights, renewal, runs
+from hoic.constants import JOINT_LOWER, JOINT_UPPER
 from hoic.data.sequence import HAND_SCALE_KEY, Sequence
-from hoic.data.tracker.config import (
-    JOINT_LOWER,
-    JOINT_UPPER,
-    LiftConfig,
-    PushInConfig,
-    SlidingConfig,
-)
-from hoic.data.tracker.events import TrackerEvents
-from hoic.data.tracker.intervals import ramp_weights, renewal, runs
 from hoic.errors import ConfigError
 from hoic.rotations import quat_from_rotvec, quat_multiply, quat_to_matrix
 

@@ -9,15 +9,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hoic import constants as C
-from hoic.data.sequence import (
-    GT_HAND_SCALE_KEY,
-    HAND_SCALE_KEY,
-    POSE_FIELDS,
-    SERVO_TARGETS,
-    Sequence,
-)
-from hoic.data.tracker.config import ARTEFACTS, JOINT_LOWER, JOINT_UPPER, PRESETS, TrackerConfig
-from hoic.data.tracker.contacts import (
+from hoic.benchmark.tracker.config import ARTEFACTS, PRESETS, TrackerConfig
+from hoic.benchmark.tracker.contacts import (
     apply_slides,
     finger_contact,
     frame_qpos,
@@ -28,8 +21,8 @@ from hoic.data.tracker.contacts import (
     scene_for,
     slide_schedule,
 )
-from hoic.data.tracker.events import TrackerEvents, no_events
-from hoic.data.tracker.noise import (
+from hoic.benchmark.tracker.events import TrackerEvents, no_events
+from hoic.benchmark.tracker.noise import (
     apply_dropouts,
     apply_errors,
     apply_lag,
@@ -37,6 +30,14 @@ from hoic.data.tracker.noise import (
     dropout_schedule,
     reported_hand_scale,
     white_errors,
+)
+from hoic.constants import JOINT_LOWER, JOINT_UPPER
+from hoic.data.sequence import (
+    GT_HAND_SCALE_KEY,
+    HAND_SCALE_KEY,
+    POSE_FIELDS,
+    SERVO_TARGETS,
+    Sequence,
 )
 from hoic.errors import ConfigError, SequenceError
 

@@ -1,10 +1,9 @@
 """Simulated ground truth for the synthetic benchmark.
 
-Unlike the rest of `hoic.data`, this subpackage drives the simulator (it imports the scene), so
-`hoic.data` does not import it; import it as ``hoic.data.synth``. See docs/benchmark.md.
+It drives the simulator (the scene, the physics audit); see docs/benchmark.md.
 """
 
-from hoic.data.synth.config import (
+from hoic.benchmark.synth.config import (
     PROGRAMS,
     GraspSearchConfig,
     GroundTruthModel,
@@ -12,9 +11,9 @@ from hoic.data.synth.config import (
     ProgramConfig,
     SynthConfig,
 )
-from hoic.data.synth.generate import generate_ground_truth
-from hoic.data.synth.grasp import GenerationError
-from hoic.data.synth.physics import GroundTruthPhysics
+from hoic.benchmark.synth.generate import generate_ground_truth
+from hoic.benchmark.synth.grasp import GenerationError
+from hoic.benchmark.synth.physics import GroundTruthPhysics
 
 __all__ = [
     "PROGRAMS",

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from hoic import constants as C
 from hoic.assets.hand import MM, finger_axis_elevation
 from hoic.assets.hand_geometry import PALM_BOX_CENTRES, PALM_BOX_HALF_SIZE
-from hoic.data.synth.config import GraspSearchConfig
+from hoic.benchmark.synth.config import GraspSearchConfig
 from hoic.errors import HoicError
 from hoic.rotations import quat_normalize, quat_to_matrix
 from hoic.scene import HandObjectState, Scene, set_state

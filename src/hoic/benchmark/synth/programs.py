@@ -18,8 +18,8 @@ from numpy.typing import NDArray
 
 from hoic import constants as C
 from hoic.assets.hand import finger_axis_elevation
-from hoic.data.synth.config import PROGRAMS, ProgramConfig
-from hoic.data.synth.grasp import PALM, Grasp
+from hoic.benchmark.synth.config import PROGRAMS, ProgramConfig
+from hoic.benchmark.synth.grasp import PALM, Grasp
 from hoic.rotations import quat_from_axis_angle, quat_multiply, quat_to_matrix
 
 FloatArray = NDArray[np.float64]

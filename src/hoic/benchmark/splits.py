@@ -79,7 +79,7 @@ def sequence_seed(seed: int, object_name: str, split: str, number: int) -> int:
 
 
 def _check(plan: SplitPlan, preset: str) -> None:
-    from hoic.data.tracker import PRESETS
+    from hoic.benchmark.tracker import PRESETS
     from hoic.paths import known_object_names
 
     known = known_object_names()
@@ -129,8 +129,8 @@ def _entry(sequence: Sequence, job: _Job) -> dict[str, Any]:
 
 def _written_before(job: _Job) -> Sequence | None:
     """The job's file when an earlier run already wrote it with the same settings."""
+    from hoic.benchmark.synth import SynthConfig
     from hoic.data.io import load_sequence
-    from hoic.data.synth import SynthConfig
 
     path = Path(job.path)
     if not (job.resume and path.is_file()):
@@ -156,9 +156,9 @@ def _run_job(job: _Job) -> dict[str, Any]:
     """Simulates, corrupts and writes one sequence, unless an earlier run wrote it with the same
     settings (files are written atomically, so an existing file is complete); returns its index
     entry."""
+    from hoic.benchmark.synth import SynthConfig, generate_ground_truth
+    from hoic.benchmark.tracker import TrackerConfig, corrupt, strip_ground_truth
     from hoic.data.io import save_sequence
-    from hoic.data.synth import SynthConfig, generate_ground_truth
-    from hoic.data.tracker import TrackerConfig, corrupt, strip_ground_truth
 
     earlier = _written_before(job)
     if earlier is not None:
@@ -196,7 +196,7 @@ def _generate(jobs: list[_Job], workers: int | None, progress: bool) -> list[dic
 
 
 def _settings(seed: int, preset: str, duration: float | None = None) -> dict[str, Any]:
-    from hoic.data.synth import SynthConfig
+    from hoic.benchmark.synth import SynthConfig
 
     generator = asdict(SynthConfig())
     if duration is not None:
@@ -235,7 +235,7 @@ def write_split(
         plan: What to write.
         out_dir: Destination folder (created).
         seed: Seed of the run; the sequences' own seeds derive from it (`sequence_seed`).
-        preset: Tracker preset (see `hoic.data.tracker.PRESETS`).
+        preset: Tracker preset (see `hoic.benchmark.tracker.PRESETS`).
         workers: Worker processes; all CPU cores when None.
         progress: Show a progress bar on stderr.
         resume: Keep files that an earlier, interrupted or finished, run wrote with the same
