@@ -17,11 +17,10 @@ from hoic.physics.audit import (
     AuditConfig,
     audit_sequence,
     format_audit_table,
-    world_angular_velocity,
 )
 from hoic.physics.contacts import hand_object_contacts
 from hoic.physics.penetration import MeshSDF
-from hoic.rotations import quat_from_axis_angle
+from hoic.rotations import quat_from_axis_angle, world_angular_velocity
 from hoic.scene import build_scene, frame_state, read_state, set_state
 from hoic.scene.build import home_state
 from scripted_grasp import scripted_grasp

@@ -14,9 +14,9 @@ from hoic.data.bundled import bundled_sequences
 from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.envs.reference import ReferenceBuilder, build_reference
 from hoic.errors import ConfigError, SequenceError
-from hoic.physics.audit import world_angular_velocity
 from hoic.policy import Policy
 from hoic.refine import StreamingRefiner, pd_tracking, refine_sequence
+from hoic.rotations import world_angular_velocity
 from hoic.scene import build_scene
 from hoic.scene.state import frame_state
 

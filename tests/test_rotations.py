@@ -82,3 +82,11 @@ def test_quat_slerp_moves_along_the_shorter_arc() -> None:
         R.quat_angle(R.quat_slerp(a, -b, 0.5), a), 0.4, atol=1e-12
     )  # −b is b
     np.testing.assert_allclose(out[-1], b, atol=1e-12)
+
+
+def test_angular_velocity_of_chosen_frames_is_that_of_the_whole_track() -> None:
+    quats = _random_quats(9)
+    whole = R.world_angular_velocity(quats, 30.0)
+    for frames in ([0], [8], [3, 0, 8, 5]):
+        np.testing.assert_array_equal(R.world_angular_velocity(quats, 30.0, frames), whole[frames])
+    assert R.world_angular_velocity(quats[:1], 30.0).shape == (1, 3)

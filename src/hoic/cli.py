@@ -16,6 +16,7 @@ from pathlib import Path
 
 from hoic import __version__
 from hoic.cli_args import check_output, check_suffix, positive_float, positive_int
+from hoic.constants import BUILTIN_OBJECTS
 from hoic.data.validate import MAX_FRAMES
 from hoic.errors import HoicError
 
@@ -595,7 +596,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "paper Table 2: each object's policy on its test sequences, with the baselines",
     )
     table2.add_argument(
-        "--objects", default="box,bottle,banana", help="comma-separated objects (default all 3)"
+        "--objects",
+        default=",".join(BUILTIN_OBJECTS),
+        help="comma-separated objects (default: the built-in ones)",
     )
     table2.add_argument(
         "--policies", type=Path, help="folder of OBJECT.json + .safetensors (default: bundled)"
@@ -639,7 +642,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     ceiling.add_argument("--split", default="val", help="benchmark split (default val)")
     ceiling.add_argument(
-        "--objects", default="box,bottle,banana", help="comma-separated objects (default all 3)"
+        "--objects",
+        default=",".join(BUILTIN_OBJECTS),
+        help="comma-separated objects (default: the built-in ones)",
     )
     ceiling.add_argument(
         "--seconds", type=positive_float, help="only the first SECONDS of each sequence"
@@ -655,7 +660,9 @@ def _build_parser() -> argparse.ArgumentParser:
         commands, "demo", _demo, "refine and evaluate each bundled test sequence (make demo)"
     )
     demo.add_argument("--out", type=Path, default=Path("demo-output"), help="output folder")
-    demo.add_argument("--objects", default="box,bottle,banana", help="comma-separated objects")
+    demo.add_argument(
+        "--objects", default=",".join(BUILTIN_OBJECTS), help="comma-separated objects"
+    )
     demo.add_argument(
         "--workers", type=positive_int, default=3, help="worker processes (default 3)"
     )

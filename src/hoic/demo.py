@@ -12,7 +12,6 @@ parallel worker processes.
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import multiprocessing
 import os
@@ -24,11 +23,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from hoic.io_utils import write_text_atomic
+from hoic.constants import BUILTIN_OBJECTS
+from hoic.io_utils import write_json_atomic, write_text_atomic
 
 logger = logging.getLogger(__name__)
 
-DEMO_OBJECTS: tuple[str, ...] = ("box", "bottle", "banana")
 """The objects of the demo, each with a bundled policy and bundled test sequences."""
 
 WARM_UP_FRAMES = 30
@@ -52,7 +51,7 @@ class DemoConfig:
         progress: Show a progress bar (stderr) as the objects finish.
     """
 
-    objects: tuple[str, ...] = DEMO_OBJECTS
+    objects: tuple[str, ...] = BUILTIN_OBJECTS
     workers: int = 3
     frames: int | None = None
     video: bool = True
@@ -187,7 +186,7 @@ def run_demo(out_dir: str | os.PathLike[str], config: DemoConfig | None = None) 
         }
         for r in results
     }
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=1, allow_nan=False))
+    write_json_atomic(out / "summary.json", summary)
     return results
 
 

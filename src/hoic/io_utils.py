@@ -1,13 +1,19 @@
-"""Atomic file writes: write to a temporary name in the same folder, then rename."""
+"""Atomic file writes (write to a temporary name in the same folder, then rename) and the one
+JSON-safe conversion."""
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import secrets
 import stat
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 
 @contextlib.contextmanager
@@ -39,3 +45,23 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
     """Writes `text` (UTF-8) to `path` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def json_safe(value: Any) -> Any:
+    """`value` (nested dicts, lists and tuples) as JSON can hold it: non-finite floats as None,
+    numpy scalars as Python numbers, tuples as lists."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json_atomic(path: str | os.PathLike[str], document: Any, indent: int | None = 1) -> None:
+    """Writes `json_safe(document)` to `path` atomically, with a final newline."""
+    text = json.dumps(json_safe(document), indent=indent, allow_nan=False)
+    write_text_atomic(path, text + "\n")

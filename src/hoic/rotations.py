@@ -181,6 +181,47 @@ def quat_slerp(a: ArrayLike, b: ArrayLike, fraction: ArrayLike) -> FloatArray:
     return quat_normalize(quat_multiply(quat_from_rotvec(scaled), a))
 
 
+def world_angular_velocity(
+    quats: ArrayLike, fps: float, frames: ArrayLike | None = None
+) -> FloatArray:
+    """Returns the world-frame angular velocity, rad/s, of orientations sampled at `fps`.
+
+    Central: ω_t = log(q_{t+1} q_{t−1}⁻¹) · fps/2, with log the rotation vector; at the ends the
+    second-order one-sided form (4 log(q_1 q_0⁻¹) − log(q_2 q_0⁻¹)) · fps/2 (first-order for two
+    frames, zero for one). Exact for rotation about a fixed axis with constant angular
+    acceleration. The one definition of hoic (the reference, the physics audit).
+
+    Args:
+        quats: Orientations (T, 4), wxyz, any non-zero norm.
+        fps: Sampling rate (Hz).
+        frames: The frames to compute (default all).
+
+    Returns:
+        (len(frames), 3).
+    """
+    q = np.asarray(quats, dtype=np.float64)
+    num = q.shape[0]
+    t = np.arange(num) if frames is None else np.asarray(frames, dtype=np.int64).reshape(-1)
+    if num < 2:
+        return np.zeros((t.size, 3))
+
+    def log(a: FloatArray, b: FloatArray) -> FloatArray:
+        """Rotation vector of the world-frame rotation from b to a."""
+        return quat_to_rotvec(quat_multiply(a, quat_conjugate(b)))
+
+    if num == 2:
+        return np.repeat(log(q[1], q[0])[None] * fps, t.size, axis=0)
+    half = 0.5 * fps
+    inner = np.clip(t, 1, num - 2)
+    omega = log(q[inner + 1], q[inner - 1]) * half
+    first, last = t == 0, t == num - 1
+    if first.any():
+        omega[first] = (4.0 * log(q[1], q[0]) - log(q[2], q[0])) * half
+    if last.any():
+        omega[last] = (4.0 * log(q[-1], q[-2]) - log(q[-1], q[-3])) * half
+    return omega
+
+
 def quat_angle(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Returns the angle (rad, in [0, π]) of the rotation that takes b to a, shape (...)."""
     dot = np.abs(np.sum(quat_normalize(a) * quat_normalize(b), axis=-1))

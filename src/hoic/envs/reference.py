@@ -22,7 +22,7 @@ from hoic.data.smoothing import smooth_rotations, smooth_values
 from hoic.envs.bridge import MEASURED, bridge_tracks, fill_gap, hold
 from hoic.envs.grip import GripProbe
 from hoic.errors import SequenceError
-from hoic.rotations import quat_conjugate, quat_multiply, quat_to_rotvec
+from hoic.rotations import world_angular_velocity
 
 if TYPE_CHECKING:
     from hoic.data.sequence import Sequence
@@ -84,11 +84,6 @@ class Reference:
         return int(self.hand_qpos.shape[0])
 
 
-def _log(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Rotation vector of the world-frame rotation from b to a."""
-    return quat_to_rotvec(quat_multiply(a, quat_conjugate(b)))
-
-
 class ReferenceBuilder:
     """Builds a `Reference` frame by frame, as a tracker delivers them.
 
@@ -96,9 +91,8 @@ class ReferenceBuilder:
     at the sequence's rate: central where both neighbours exist, second-order one-sided at the
     first and at the current last frame (first-order while there are two frames), so a frame's
     value is final once the next frame (for the first frame: the next two) arrived. Angular
-    velocities: ω_t = log(q_{t+1} q_{t−1}⁻¹)·fps/2, one-sided (4 log(q_1 q_0⁻¹) − log(q_2 q_0⁻¹))·
-    fps/2, as `hoic.physics.audit.world_angular_velocity`. Root yaw and roll stay continuous: each
-    frame's hinge angles are taken nearest to the previous frame's.
+    velocities: `hoic.rotations.world_angular_velocity`, the audit's. Root yaw and roll stay
+    continuous: each frame's hinge angles are taken nearest to the previous frame's.
 
     With a smoothing window W > 1, the reference is the input smoothed by a Savitzky–Golay
     filter over W frames (`hoic.data.smoothing`; finger angles clipped to their ranges): the
@@ -286,16 +280,7 @@ class ReferenceBuilder:
                 a[rate][t] = (0.5 * x[t - 2] - 2.0 * x[t - 1] + 1.5 * x[t]) * fps
             else:
                 a[rate][t] = (x[t + 1] - x[t - 1]) * (0.5 * fps)
-        if n == 1:
-            omega = np.zeros(3)
-        elif n == 2:
-            omega = _log(q[1], q[0]) * fps
-        elif t == 0:
-            omega = (4.0 * _log(q[1], q[0]) - _log(q[2], q[0])) * (0.5 * fps)
-        elif t == n - 1:
-            omega = (4.0 * _log(q[t], q[t - 1]) - _log(q[t], q[t - 2])) * (0.5 * fps)
-        else:
-            omega = _log(q[t + 1], q[t - 1]) * (0.5 * fps)
+        omega = world_angular_velocity(q[:n], fps, [t])[0]
         a["obj_omega"][t] = omega
         a["obj_qvel"][t, :3] = a["obj_vel"][t]
         a["obj_qvel"][t, 3:] = a["obj_rot"][t].T @ omega

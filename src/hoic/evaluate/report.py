@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 from collections.abc import Mapping
@@ -24,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoic.errors import ConfigError
-from hoic.io_utils import atomic_path, write_text_atomic
+from hoic.io_utils import atomic_path, json_safe, write_json_atomic, write_text_atomic
 
 COLUMNS: tuple[str, ...] = ("input", "smoothing", "pd_only", "hoic")
 """The methods, in column order."""
@@ -141,7 +140,7 @@ class MetricTable:
         return {
             "columns": list(self.columns),
             "metrics": {
-                m.key: {c: _finite_or_none(self.values[m.key][c]) for c in self.columns}
+                m.key: json_safe({c: self.values[m.key][c] for c in self.columns})
                 for m in self.rows
             },
         }
@@ -210,7 +209,7 @@ def write_json(
     """
     document = table.to_json()
     document.update({key: t.to_json()["metrics"] for key, t in (subsets or {}).items()})
-    write_text_atomic(path, json.dumps(document, indent=2, allow_nan=False) + "\n")
+    write_json_atomic(path, document, indent=2)
     return Path(path)
 
 
@@ -287,10 +286,6 @@ def _is_real(value: object) -> bool:
 
 def _as_float(value: float | None) -> float:
     return math.nan if value is None else float(value)
-
-
-def _finite_or_none(value: float) -> float | None:
-    return value if math.isfinite(value) else None
 
 
 def _format(value: float, decimals: int) -> str:

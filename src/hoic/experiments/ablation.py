@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from hoic.errors import ConfigError
 from hoic.evaluate.metrics import METRIC_KEYS
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import atomic_path, write_json_atomic, write_text_atomic
 from hoic.train import TrainConfig
 
 if TYPE_CHECKING:
@@ -380,7 +380,7 @@ def write_cached(
     """Writes an evaluation under `key`: ``{**key, "columns": means, "sequences": ...}``, and
     returns it."""
     summary = {**key, "columns": mean_columns(per_sequence), "sequences": dict(per_sequence)}
-    write_text_atomic(path, json.dumps(finite(summary), indent=1))
+    write_json_atomic(path, summary)
     return summary
 
 
@@ -418,11 +418,9 @@ def plot_curves(
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[0].legend(fontsize=8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 
@@ -547,7 +545,7 @@ def run_ablation(
         "runs": {v: rows[-1] if rows else {} for v, rows in runs.items()},
         **(section.data if section else {}),
     }
-    write_text_atomic(out / "results.json", json.dumps(finite(payload), indent=1))
+    write_json_atomic(out / "results.json", payload)
     return payload
 
 
@@ -555,19 +553,8 @@ def _plain(value: Any) -> Any:
     return value.value if isinstance(value, enum.Enum) else value
 
 
-def finite(value: Any) -> Any:
-    """`value` (nested dicts and lists) with non-finite floats as None, for JSON."""
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _nan(value: Any) -> Any:
-    """The inverse of `finite` for metric values: None as NaN."""
+    """The inverse of `hoic.io_utils.json_safe` for metric values: None as NaN."""
     if isinstance(value, dict):
         return {k: _nan(v) for k, v in value.items()}
     return math.nan if value is None else value

@@ -42,12 +42,13 @@ from numpy.typing import NDArray
 from hoic import __version__
 from hoic.config import ContactConfig, FrictionCone, PDGains
 from hoic.config_io import config_to_dict
+from hoic.constants import BUILTIN_OBJECTS
 from hoic.envs import EnvConfig
 from hoic.envs.action import lead_gains, pd_scales
 from hoic.errors import ConfigError, SequenceError
-from hoic.experiments.ablation import finite, with_switches
+from hoic.experiments.ablation import with_switches
 from hoic.experiments.table2 import sequences_of, sha256_of
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic, write_text_atomic
 
 if TYPE_CHECKING:
     from hoic.data.sequence import Sequence
@@ -148,8 +149,6 @@ METRICS: tuple[tuple[str, str, int], ...] = (
 )
 """The reported metrics: (key, heading, decimals)."""
 
-_OBJECTS = ("box", "bottle", "banana")
-
 
 @dataclass(frozen=True)
 class CeilingConfig:
@@ -165,7 +164,7 @@ class CeilingConfig:
         workers: Processes, one (candidate, mode, sequence) job each.
     """
 
-    objects: tuple[str, ...] = _OBJECTS
+    objects: tuple[str, ...] = BUILTIN_OBJECTS
     split: str = "val"
     seconds: float | None = None
     candidates: tuple[str, ...] = tuple(CANDIDATES)
@@ -378,7 +377,7 @@ def run_ceiling(
                         jobs.append((candidate, mode, path, config.seconds))
                         keys.append(cached)
     for job, cached, result in zip(jobs, keys, _results(config.workers, jobs), strict=True):
-        write_text_atomic(cached, json.dumps(finite(result)))
+        write_json_atomic(cached, result, indent=None)
         results[(job[0], job[1], str(job[2]))] = result
     objects: dict[str, Any] = {}
     for name, object_paths in paths.items():
@@ -398,7 +397,7 @@ def run_ceiling(
         "objects": objects,
     }
     write_text_atomic(out / "ceiling.md", ceiling_markdown(payload))
-    write_text_atomic(out / "results.json", json.dumps(finite(payload), indent=1))
+    write_json_atomic(out / "results.json", payload)
     return payload
 
 

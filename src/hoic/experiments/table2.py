@@ -33,15 +33,15 @@ from typing import Any
 
 import numpy as np
 
+from hoic.constants import BUILTIN_OBJECTS
 from hoic.data.io import sequence_files
 from hoic.errors import ConfigError
 from hoic.evaluate.report import METRICS as REPORT_ROWS
 from hoic.evaluate.report import MISSING
-from hoic.experiments.ablation import Columns, evaluate_jobs, finite, mean_columns, read_cached
-from hoic.io_utils import write_text_atomic
+from hoic.experiments.ablation import Columns, evaluate_jobs, mean_columns, read_cached
+from hoic.io_utils import write_json_atomic, write_text_atomic
 from hoic.policy.bundled_policies import object_policy
 
-OBJECTS = ("box", "bottle", "banana")
 """The objects of the paper's Table 2 (and of the bundled test set)."""
 
 COLUMNS = ("input", "smoothing", "pd_only", "hoic", "paper")
@@ -103,7 +103,7 @@ class Table2Config:
             ``val`` while choosing settings.
     """
 
-    objects: tuple[str, ...] = OBJECTS
+    objects: tuple[str, ...] = BUILTIN_OBJECTS
     iou_scale: float = 0.5
     workers: int = 2
     split: str = "test"
@@ -112,7 +112,7 @@ class Table2Config:
         if not self.objects or len(set(self.objects)) != len(self.objects):
             raise ConfigError(
                 f"objects = {','.join(self.objects)!r}; fix: name each object once, e.g. "
-                f"{','.join(OBJECTS)}"
+                f"{','.join(BUILTIN_OBJECTS)}"
             )
         if not 0.0 < self.iou_scale <= 1.0:
             raise ConfigError(f"iou_scale = {self.iou_scale}; fix: use a scale in (0, 1]")
@@ -300,9 +300,7 @@ def _evaluations(
         missing, evaluate_jobs(jobs, evaluation, workers), strict=True
     ):
         payload = {**key, "columns": columns}
-        write_text_atomic(
-            out / name / path.stem / "columns.json", json.dumps(finite(payload), indent=1)
-        )
+        write_json_atomic(out / name / path.stem / "columns.json", payload)
         results[name][path.stem] = columns
     return results
 
@@ -362,5 +360,5 @@ def run_table2(
         }
     write_text_atomic(out / "table2.md", table2_markdown(objects))
     payload = {"config": dataclasses.asdict(config), "objects": objects}
-    write_text_atomic(out / "results.json", json.dumps(finite(payload), indent=1))
+    write_json_atomic(out / "results.json", payload)
     return payload

@@ -44,11 +44,9 @@ from hoic.physics.surface_contact import (
     TargetWrench,
 )
 from hoic.rotations import (
-    quat_conjugate,
-    quat_multiply,
     quat_normalize,
     quat_to_matrix,
-    quat_to_rotvec,
+    world_angular_velocity,
 )
 
 if TYPE_CHECKING:
@@ -199,35 +197,6 @@ def _derivative(x: FloatArray, fps: float) -> FloatArray:
     if x.shape[0] < 2:
         return np.zeros_like(x)
     return np.gradient(x, axis=0, edge_order=2 if x.shape[0] >= 3 else 1) * fps
-
-
-def world_angular_velocity(quats: FloatArray, fps: float) -> FloatArray:
-    """Returns the world-frame angular velocity (T, 3), rad/s, of orientations sampled at `fps`.
-
-    Central: ω_t = log(q_{t+1} q_{t−1}⁻¹) · fps/2, with log the rotation vector; at the ends the
-    second-order one-sided form (4 log(q_1 q_0⁻¹) − log(q_2 q_0⁻¹)) · fps/2 (first-order for two
-    frames). Exact for rotation about a fixed axis with constant angular acceleration.
-
-    Args:
-        quats: Orientations (T, 4), wxyz.
-        fps: Sampling rate (Hz).
-    """
-    q = quat_normalize(quats)
-    num = q.shape[0]
-    if num < 2:
-        return np.zeros((num, 3))
-
-    def log(a: FloatArray, b: FloatArray) -> FloatArray:
-        """Rotation vector of the world-frame rotation from b to a."""
-        return quat_to_rotvec(quat_multiply(a, quat_conjugate(b)))
-
-    if num == 2:
-        return np.repeat(log(q[1], q[0])[None] * fps, 2, axis=0)
-    omega = np.empty((num, 3))
-    omega[1:-1] = log(q[2:], q[:-2]) * (fps / 2)
-    omega[0] = (4.0 * log(q[1], q[0]) - log(q[2], q[0])) * (fps / 2)
-    omega[-1] = (4.0 * log(q[-1], q[-2]) - log(q[-1], q[-3])) * (fps / 2)
-    return omega
 
 
 def object_dynamics(
@@ -486,19 +455,9 @@ def write_audit_json(
 ) -> None:
     """Writes `audit.to_json()`, with the `extra` keys added, atomically (non-finite numbers
     as null)."""
-    import json
+    from hoic.io_utils import write_json_atomic
 
-    from hoic.io_utils import write_text_atomic
-
-    def clean(value: Any) -> Any:
-        if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items()}
-        if isinstance(value, float) and not math.isfinite(value):
-            return None
-        return value
-
-    summary = {**audit.to_json(), **(extra or {})}
-    write_text_atomic(path, json.dumps(clean(summary), indent=2) + "\n")
+    write_json_atomic(path, {**audit.to_json(), **(extra or {})}, indent=2)
 
 
 def audit_file(

@@ -25,7 +25,7 @@ from hoic.data.io import load_sequence, sequence_files
 from hoic.data.sequence import Sequence
 from hoic.envs import EnvConfig, HOImitationEnv
 from hoic.errors import ConfigError, SequenceError
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import atomic_path, write_text_atomic
 from hoic.train.checkpoint import (
     CheckpointError,
     git_commit,
@@ -674,12 +674,10 @@ def _log(writer: Any, run_dir: Path, trainer: Trainer, stats: dict[str, float]) 
         with open(path, newline="", encoding="utf-8") as f:
             rows = [r for r in csv.DictReader(f) if int(r["iteration"]) < trainer.iteration]
     rows.append(row)
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         out = csv.DictWriter(f, fieldnames=PROGRESS_COLUMNS)
         out.writeheader()
         out.writerows(rows)
-    os.replace(tmp, path)
 
 
 __all__ = [

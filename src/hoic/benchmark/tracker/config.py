@@ -14,6 +14,7 @@ import numpy as np
 
 from hoic import constants as C
 from hoic.errors import ConfigError
+from hoic.io_utils import json_safe
 
 PRESETS: tuple[str, ...] = ("light", "default", "heavy")
 """Names accepted by `TrackerConfig.preset`."""
@@ -423,7 +424,7 @@ class TrackerConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Returns the settings as a JSON-ready nested dict (tuples become lists)."""
-        return _jsonable(dataclasses.asdict(self))
+        return json_safe(dataclasses.asdict(self))
 
 
 ARTEFACTS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(TrackerConfig))
@@ -489,11 +490,3 @@ def _replace_path(config: Any, parts: list[str], value: Any, path: str) -> Any:
             current = _replace_path(current, [name], item, f"{path}.{name}")
         value = current
     return dataclasses.replace(config, **{parts[0]: value})
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    return value
