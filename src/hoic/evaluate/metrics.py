@@ -30,7 +30,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hoic import constants as C
-from hoic.assets.hand import root_hinge_angles
 from hoic.config import HandConfig, SceneConfig
 from hoic.data.sequence import (
     CAMERA_FIELDS,
@@ -41,8 +40,9 @@ from hoic.data.sequence import (
 )
 from hoic.errors import SequenceError
 from hoic.physics.audit import AuditConfig, MotionAudit, audit_sequence
-from hoic.rotations import quat_angle, quat_normalize
+from hoic.rotations import quat_angle
 from hoic.scene import Scene, build_scene
+from hoic.scene.state import motion_qpos, read_hand_points
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -177,10 +177,7 @@ def _poses(sequence: Sequence) -> dict[str, FloatArray]:
 
 def _motion_qpos(scene: Scene, poses: dict[str, FloatArray]) -> tuple[FloatArray, FloatArray]:
     """Returns the hand's 26 joint positions (T, 26) and the object's free-joint qpos (T, 7)."""
-    reference = scene.data.qpos[scene.index.root_hinge_qpos]
-    hinges = root_hinge_angles(poses["hand_root_quat"], reference=reference)
-    hand = np.concatenate([poses["hand_root_pos"], hinges, poses["hand_joints"]], axis=1)
-    return hand, np.concatenate([poses["obj_pos"], quat_normalize(poses["obj_quat"])], axis=1)
+    return motion_qpos(scene, *(poses[name] for name in POSE_FIELDS))
 
 
 def hand_points(
@@ -203,8 +200,7 @@ def hand_points(
     for t, qpos in enumerate(hand):
         data.qpos[index.hand_qpos] = qpos
         mujoco.mj_kinematics(model, data)
-        points[t, :_FIRST_TIP] = data.xpos[index.hand_bodies]
-        points[t, _FIRST_TIP:] = data.site_xpos[index.fingertip_sites]
+        read_hand_points(scene, points[t])
     return points
 
 

@@ -34,7 +34,6 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from hoic.assets.hand import root_hinge_angles
 from hoic.physics.contacts import cross, geom_roles, hand_object_contacts
 from hoic.physics.penetration import hand_surface_points, object_sdf
 from hoic.physics.qp import DualSolver
@@ -48,6 +47,7 @@ from hoic.rotations import (
     quat_to_matrix,
     world_angular_velocity,
 )
+from hoic.scene.state import motion_qpos, read_hand_points
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -253,9 +253,14 @@ def audit_motion(
     length = characteristic_length(scene)
     unit_contact = replace(config.contact, torque_weight=1.0 / (length * length))
 
-    hinges = root_hinge_angles(motion.hand_root_quat, reference=data.qpos[index.root_hinge_qpos])
-    hand_qpos = np.concatenate([motion.hand_root_pos, hinges, motion.hand_joints], axis=1)
-    obj_qpos = np.concatenate([motion.obj_pos, quat_normalize(motion.obj_quat)], axis=1)
+    hand_qpos, obj_qpos = motion_qpos(
+        scene,
+        motion.hand_root_pos,
+        motion.hand_root_quat,
+        motion.hand_joints,
+        motion.obj_pos,
+        motion.obj_quat,
+    )
     force, torque, com = object_dynamics(scene, motion.obj_pos, motion.obj_quat, fps)
 
     roles = geom_roles(scene)
@@ -268,15 +273,13 @@ def audit_motion(
     penetration = np.zeros(num)
     penetration_max = np.zeros(num)
     hand_points = np.zeros((num, len(index.hand_bodies) + len(index.fingertip_sites), 3))
-    split = len(index.hand_bodies)
     weight = mass * gravity
     for t in range(num):
         data.qpos[index.hand_qpos] = hand_qpos[t]
         data.qpos[index.object_qpos] = obj_qpos[t]
         mujoco.mj_kinematics(model, data)
         mujoco.mj_collision(model, data)
-        hand_points[t, :split] = data.xpos[index.hand_bodies]
-        hand_points[t, split:] = data.site_xpos[index.fingertip_sites]
+        read_hand_points(scene, hand_points[t])
         contacts = hand_object_contacts(scene, velocity=False, roles=roles)
         target = TargetWrench(force[t], torque[t], com[t], mass)
         result = solver.solve(contacts, target, config.contact)

@@ -99,3 +99,30 @@ def read_state(scene: Scene) -> HandObjectState:
         obj_pos=data.qpos[index.object_qpos[:3]].copy(),
         obj_quat=quat_normalize(data.qpos[index.object_qpos[3:]]),
     )
+
+
+def motion_qpos(
+    scene: Scene,
+    hand_root_pos: ArrayLike,
+    hand_root_quat: ArrayLike,
+    hand_joints: ArrayLike,
+    obj_pos: ArrayLike,
+    obj_quat: ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """The joint positions of a motion (the sequence format's pose fields, each (T, width)):
+    the hand's 26 (T, 26), root hinges continuous from the scene's current ones, and the
+    object's free joint (T, 7), quaternions normalised."""
+    reference = scene.data.qpos[scene.index.root_hinge_qpos]
+    hinges = root_hinge_angles(np.asarray(hand_root_quat), reference=reference)
+    hand = np.concatenate([hand_root_pos, hinges, hand_joints], axis=1)
+    return hand, np.concatenate([obj_pos, quat_normalize(obj_quat)], axis=1)
+
+
+def read_hand_points(scene: Scene, out: FloatArray) -> None:
+    """Writes the 21 hand points of the scene's current kinematics into `out` (21, 3), m: the
+    16 body origins in `constants.HAND_BODIES` order (palm first), then the 5 fingertip sites
+    in `constants.FINGERTIP_SITES` order."""
+    index, data = scene.index, scene.data
+    split = len(index.hand_bodies)
+    out[:split] = data.xpos[index.hand_bodies]
+    out[split:] = data.site_xpos[index.fingertip_sites]
