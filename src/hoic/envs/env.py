@@ -27,6 +27,7 @@ from hoic.errors import AssetError, ConfigError, SequenceError
 from hoic.physics.audit import characteristic_length
 from hoic.physics.contact_forces import TOTALS_SIZE
 from hoic.physics.contacts import geom_roles
+from hoic.physics.dual_problem import POINTS_PER_CONTACT
 from hoic.physics.qp import DualSolver
 from hoic.physics.surface_contact import NUM_EDGES, ContactModel
 from hoic.scene.build import Scene, build_scene
@@ -511,8 +512,9 @@ class HOImitationEnv(gym.Env):
         """Solves the dual that the compiled solver gave up on with DAQP and rewrites the
         residual and the reward terms of the record (rare: a degenerate active set). If DAQP
         fails too, the record keeps the kernel's answer: the required wrench is unexplained."""
-        record, at = self._record, kernels.RESIDUAL_AT
-        rows = int(record[at + 3]) * int(self._qp_params[2]) * NUM_EDGES
+        record = self._record
+        per_contact = int(self._qp_params[POINTS_PER_CONTACT])
+        rows = int(record[kernels.NUM_CONTACTS]) * per_contact * NUM_EDGES
         solved = self._solver.solve_assembled(self._qp_wrench, rows, self._qp_params)
         if solved is None:
             return
@@ -520,8 +522,10 @@ class HOImitationEnv(gym.Env):
         self._residual[:] = residual
         f_res, t_res = float(np.linalg.norm(residual[:3])), float(np.linalg.norm(residual[3:]))
         score = f_res + self._reward_config.w_torque * t_res
-        record[at : at + 3] = f_res, t_res, score
-        record[at + 4] = kernels.QP_OPTIMAL
+        record[kernels.RESIDUAL_FORCE] = f_res
+        record[kernels.RESIDUAL_TORQUE] = t_res
+        record[kernels.RESIDUAL_SCORE] = score
+        record[kernels.QP_CODE] = kernels.QP_OPTIMAL
         errors = record[: kernels.NUM_ERRORS]
         r_phys = physics_value(score, self._reward_params)
         reward_values(errors, r_phys, self._reward_params, record, kernels.TERMS_AT)
@@ -595,7 +599,8 @@ class HOImitationEnv(gym.Env):
         self._t = t = self._t + 1
         code = self._post_step() if profile is None else self._profiled_post_step()
         while code == kernels.STEP_GROW:
-            self._solver.workspace(int(data.ncon) * int(self._qp_params[2]) * NUM_EDGES)
+            per_contact = int(self._qp_params[POINTS_PER_CONTACT])
+            self._solver.workspace(int(data.ncon) * per_contact * NUM_EDGES)
             code = self._post_step()
         info: dict[str, Any] = {"sequence": self._sequence, "frame": t}
         if code in (kernels.STEP_NAN, kernels.STEP_WARNING):

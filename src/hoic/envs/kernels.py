@@ -15,7 +15,8 @@ import math
 import numba
 import numpy as np
 
-from hoic.envs.reward import REWARD_TERMS, physics_value, reward_values
+from hoic.envs.layout import ERROR_NAMES, NUM_ERRORS
+from hoic.envs.reward import REWARD_TERMS, W_TORQUE, physics_value, reward_values
 from hoic.envs.termination import first_exceeded
 from hoic.physics.contact_forces import (
     OTHER_FORCE,
@@ -25,6 +26,7 @@ from hoic.physics.contact_forces import (
 )
 from hoic.physics.contacts import read_contacts
 from hoic.physics.dual_active_set import EXIT_OK, assemble_and_solve
+from hoic.physics.dual_problem import POINTS_PER_CONTACT
 from hoic.physics.grounded import assemble_and_solve_grounded
 from hoic.physics.surface_contact import NUM_EDGES
 
@@ -32,25 +34,6 @@ NUM_POINTS = 21
 """Hand points: 16 body origins (palm first) and 5 fingertip sites."""
 NUM_BODIES = 16
 NUM_FINGERS = 20
-NUM_ERRORS = 11
-"""Entries of the error vector (see `ERROR_NAMES`)."""
-ERROR_NAMES = (
-    "finger_angle",
-    "hand_points",
-    "palm_position",
-    "body_rotation",
-    "palm_rotation",
-    "hand_velocity",
-    "object_position",
-    "object_rotation",
-    "object_velocity",
-    "object_in_hand_position",
-    "object_in_hand_rotation",
-)
-"""Units: rad (mean abs), m (mean), m, rad (mean), rad, mean abs (m/s, rad/s), m, rad, mean abs,
-m, rad. The last two compare the object's pose in the palm frame with the reference's: how the
-object sits in the grasp, whatever the palm's own error."""
-
 RECORD_NAMES = (
     *ERROR_NAMES,
     *REWARD_TERMS,
@@ -70,10 +53,15 @@ compensation share ‖f_c‖/(m‖g‖) and the contact support (`contact_suppor
 RECORD_SIZE = len(RECORD_NAMES)
 TERMS_AT = NUM_ERRORS
 """Offset of the reward terms in the record (the errors come first)."""
-RESIDUAL_AT = NUM_ERRORS + len(REWARD_TERMS)
-"""Offset of ‖f_res‖ in the record."""
-SHARES_AT = RESIDUAL_AT + 6
-"""Offset of the compensation share in the record (the contact support follows)."""
+# the record's slots, by name
+RESIDUAL_FORCE = RECORD_NAMES.index("residual_force")
+RESIDUAL_TORQUE = RECORD_NAMES.index("residual_torque")
+RESIDUAL_SCORE = RECORD_NAMES.index("residual_score")
+NUM_CONTACTS = RECORD_NAMES.index("num_contacts")
+QP_CODE = RECORD_NAMES.index("qp_code")
+TERMINATION_CODE = RECORD_NAMES.index("termination_code")
+COMP_SHARE = RECORD_NAMES.index("comp_share")
+CONTACT_SUPPORT = RECORD_NAMES.index("contact_support")
 
 QP_OUTCOMES = ("optimal", "no_contacts", "no_model", "invalid_input", "failed")
 """How the residual was obtained (`hoic.physics.qp.SolverStatus` values)."""
@@ -553,7 +541,7 @@ def post_step(
         solves,  # E_rel needs the relative velocities
     )
     count = dist.shape[0]
-    if solves and count * int(qp_params[2]) * NUM_EDGES > lower.shape[0]:
+    if solves and count * int(qp_params[POINTS_PER_CONTACT]) * NUM_EDGES > lower.shape[0]:
         return STEP_GROW
     hand_normal = np.empty(count)
     object_contact_forces(
@@ -570,7 +558,7 @@ def post_step(
         hand_normal,
         contact_totals,
     )
-    record[RESIDUAL_AT + 3] = count
+    record[NUM_CONTACTS] = count
     if stages < 2:
         return STEP_OK
     # 2. the residual wrench of the motion's required wrench (paper Eq. 12-16)
@@ -586,8 +574,8 @@ def post_step(
     residual[:] = 0.0
     outcome = QP_NO_MODEL
     force, torque = target_wrench(mass, principal, ximat[obj_body], acc, mean_omega, alpha, gravity)
-    record[SHARES_AT] = _norm3(wrench, 0) / (mass * _norm3(gravity, 0))
-    record[SHARES_AT + 1] = contact_support(contact_totals, force)
+    record[COMP_SHARE] = _norm3(wrench, 0) / (mass * _norm3(gravity, 0))
+    record[CONTACT_SUPPORT] = contact_support(contact_totals, force)
     if physics_mode != PHYSICS_OFF:
         if physics_mode == PHYSICS_COMPENSATION:
             residual[:] = wrench
@@ -618,11 +606,11 @@ def post_step(
                 else:
                     outcome = QP_NO_CONTACTS if num == 0 else QP_INVALID
     f_res, t_res = _norm3(residual, 0), _norm3(residual, 3)
-    score = f_res + reward_params[8] * t_res
-    record[RESIDUAL_AT] = f_res
-    record[RESIDUAL_AT + 1] = t_res
-    record[RESIDUAL_AT + 2] = score
-    record[RESIDUAL_AT + 4] = outcome
+    score = f_res + reward_params[W_TORQUE] * t_res
+    record[RESIDUAL_FORCE] = f_res
+    record[RESIDUAL_TORQUE] = t_res
+    record[RESIDUAL_SCORE] = score
+    record[QP_CODE] = outcome
     if stages < 3:
         return result
     # 3. errors against frame t, reward, termination
@@ -654,7 +642,7 @@ def post_step(
     )
     r_phys = 1.0 if physics_mode == PHYSICS_OFF else physics_value(score, reward_params)
     reward_values(errors, r_phys, reward_params, record, TERMS_AT)
-    record[RESIDUAL_AT + 5] = first_exceeded(errors, thresholds)
+    record[TERMINATION_CODE] = first_exceeded(errors, thresholds)
     if stages < 4:
         return result
     # 4. observation

@@ -1,6 +1,6 @@
 """The reward (paper Eq. 4–11 and 16) from the tracking errors and the residual wrench.
 
-Terms, each exp(−k · error) in [0, 1], with the errors of `kernels.ERROR_NAMES` against the
+Terms, each exp(−k · error) in [0, 1], with the errors of `hoic.envs.layout.ERROR_NAMES` against the
 reference frame the step moved to:
 
 - r_pose = exp(−k_pose · mean |q_f − q̃_f|) over the 20 finger angles (Eq. 7);
@@ -29,6 +29,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from hoic.envs import layout as L
 from hoic.envs.config import RewardConfig, RewardForm
 
 FloatArray = NDArray[np.float64]
@@ -74,6 +75,28 @@ _PACKED = (
     "w_orel",
 )
 """The `RewardConfig` fields in `pack_reward`'s order (then the form: 0 paper, 1 authors)."""
+# each constant's slot in the packed vector, by its name
+K_POSE = _PACKED.index("k_pose")
+K_JOINT = _PACKED.index("k_joint")
+K_ORIENT = _PACKED.index("k_orient")
+K_VEL = _PACKED.index("k_vel")
+K_OPOS = _PACKED.index("k_opos")
+K_OROT = _PACKED.index("k_orot")
+K_OVEL = _PACKED.index("k_ovel")
+K_PHYS = _PACKED.index("k_phys")
+W_TORQUE = _PACKED.index("w_torque")
+W_POSE = _PACKED.index("w_pose")
+W_JOINT = _PACKED.index("w_joint")
+W_ORIENT = _PACKED.index("w_orient")
+W_VEL = _PACKED.index("w_vel")
+W_OPOSE = _PACKED.index("w_opose")
+W_OVEL = _PACKED.index("w_ovel")
+W_OPOS = _PACKED.index("w_opos")
+W_OROT = _PACKED.index("w_orot")
+W_PHYS = _PACKED.index("w_phys")
+K_OREL_POS = _PACKED.index("k_orel_pos")
+K_OREL_ROT = _PACKED.index("k_orel_rot")
+W_OREL = _PACKED.index("w_orel")
 _FORM = len(_PACKED)
 
 
@@ -86,7 +109,7 @@ def pack_reward(config: RewardConfig) -> FloatArray:
 @numba.njit(cache=True, nogil=True)
 def physics_value(score: float, params: FloatArray) -> float:  # pragma: no cover
     """r_phys of a residual score ‖f_res‖ + w_torque ‖τ_res‖ (N); 0 when not finite."""
-    return math.exp(-params[7] * score) if math.isfinite(score) else 0.0
+    return math.exp(-params[K_PHYS] * score) if math.isfinite(score) else 0.0
 
 
 @numba.njit(cache=True, nogil=True)
@@ -97,32 +120,40 @@ def reward_values(
     is not finite (a NaN error: the least reward).
 
     Args:
-        errors: The tracking errors (11,), `kernels.ERROR_NAMES` order.
+        errors: The tracking errors (11,), `hoic.envs.layout.ERROR_NAMES` order.
         r_phys: The physics term in [0, 1].
         params: `pack_reward`'s vector.
         out: The destination.
         at: Offset of the first term in `out`.
     """
-    p = params
-    r_pose = math.exp(-p[0] * errors[0])
-    r_joint = math.exp(-p[1] * errors[1])
-    r_orient = math.exp(-p[2] * errors[3])
-    r_vel = math.exp(-p[3] * errors[5])
-    r_opos = math.exp(-p[4] * errors[6])
-    r_orot = math.exp(-p[5] * errors[7])
-    r_ovel = math.exp(-p[6] * errors[8])
-    r_orel = math.exp(-p[18] * errors[9] - p[19] * errors[10])
-    r_opose = r_opos * r_orot
-    r_hand = (p[9] * r_pose + p[10] * r_joint + p[11] * r_orient + p[12] * r_vel) / (
-        p[9] + p[10] + p[11] + p[12]
+    p, e = params, errors
+    r_pose = math.exp(-p[K_POSE] * e[L.FINGER_ANGLE])
+    r_joint = math.exp(-p[K_JOINT] * e[L.HAND_POINTS])
+    r_orient = math.exp(-p[K_ORIENT] * e[L.BODY_ROTATION])
+    r_vel = math.exp(-p[K_VEL] * e[L.HAND_VELOCITY])
+    r_opos = math.exp(-p[K_OPOS] * e[L.OBJECT_POSITION])
+    r_orot = math.exp(-p[K_OROT] * e[L.OBJECT_ROTATION])
+    r_ovel = math.exp(-p[K_OVEL] * e[L.OBJECT_VELOCITY])
+    r_orel = math.exp(
+        -p[K_OREL_POS] * e[L.OBJECT_IN_HAND_POSITION] - p[K_OREL_ROT] * e[L.OBJECT_IN_HAND_ROTATION]
     )
+    r_opose = r_opos * r_orot
+    r_hand = (
+        p[W_POSE] * r_pose + p[W_JOINT] * r_joint + p[W_ORIENT] * r_orient + p[W_VEL] * r_vel
+    ) / (p[W_POSE] + p[W_JOINT] + p[W_ORIENT] + p[W_VEL])
     if p[_FORM] == 0.0:
-        r_object = (p[13] * r_opose + p[14] * r_ovel + p[20] * r_orel) / (p[13] + p[14] + p[20])
+        r_object = (p[W_OPOSE] * r_opose + p[W_OVEL] * r_ovel + p[W_OREL] * r_orel) / (
+            p[W_OPOSE] + p[W_OVEL] + p[W_OREL]
+        )
         total = r_hand * r_object * r_phys
     else:
         r_object = (
-            p[15] * r_opos + p[16] * r_orot + p[14] * r_ovel + p[17] * r_phys + p[20] * r_orel
-        ) / (p[15] + p[16] + p[14] + p[17] + p[20])
+            p[W_OPOS] * r_opos
+            + p[W_OROT] * r_orot
+            + p[W_OVEL] * r_ovel
+            + p[W_PHYS] * r_phys
+            + p[W_OREL] * r_orel
+        ) / (p[W_OPOS] + p[W_OROT] + p[W_OVEL] + p[W_PHYS] + p[W_OREL])
         total = r_hand * r_object
     values = (
         r_pose,
@@ -148,7 +179,7 @@ def reward_terms(errors: FloatArray, r_phys: float, config: RewardConfig) -> dic
     """Returns every reward term and the total under `config.form` (keys: `REWARD_TERMS`).
 
     Args:
-        errors: The tracking errors (11,), `kernels.ERROR_NAMES` order.
+        errors: The tracking errors (11,), `hoic.envs.layout.ERROR_NAMES` order.
         r_phys: The physics term in [0, 1].
         config: Kernels, weights and form.
     """

@@ -8,14 +8,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoic.envs.config import TERMINATION_CHECKS, TerminationConfig
+from hoic.envs.layout import ERROR_NAMES
 
 FloatArray = NDArray[np.float64]
 
 TERMINATION_REASONS = TERMINATION_CHECKS
 """The conditions, in the order they are checked; `check_termination` returns the first."""
 
-ERROR_SLOTS = np.array([2, 4, 1, 6, 7], dtype=np.int64)
-"""Position of each condition's error in `kernels.ERROR_NAMES`."""
+ERROR_SLOTS = np.array([ERROR_NAMES.index(name) for name in TERMINATION_REASONS], dtype=np.int64)
+"""The slot of each condition's error in `hoic.envs.layout.ERROR_NAMES` (a condition is named
+after its error)."""
 
 
 def pack_termination(config: TerminationConfig) -> FloatArray:

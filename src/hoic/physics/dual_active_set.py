@@ -14,7 +14,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from hoic.physics.dual_problem import assemble, primal_solution
+from hoic.physics.dual_problem import SQRT_TORQUE_WEIGHT, assemble, primal_solution
 from hoic.physics.surface_contact import NUM_EDGES
 
 FloatArray = NDArray[np.float64]
@@ -238,6 +238,6 @@ def assemble_and_solve(
     if code != EXIT_OK:
         return num, code, iterations, y, np.zeros((0, NUM_EDGES)), np.zeros((0, 3)), 0.0, empty
     lam, forces, objective, residual = primal_solution(
-        columns, lower, multipliers, num, y, params[3]
+        columns, lower, multipliers, num, y, params[SQRT_TORQUE_WEIGHT]
     )
     return num, code, iterations, y, lam, forces, objective, residual

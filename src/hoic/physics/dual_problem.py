@@ -28,6 +28,27 @@ from hoic.physics.surface_contact import (
 FloatArray = NDArray[np.float64]
 
 DEFAULT_CONFIG = SurfaceContactConfig()
+
+PARAM_NAMES = (
+    "friction",
+    "offset",
+    "points_per_contact",
+    "sqrt_torque_weight",
+    "rel_weight",
+    "tangential",
+    "grounded",
+)
+"""The packed contact model (`pack_params`): μ, the offset (m), the points per contact, √w_τ,
+the E_rel weight, 1 for the tangential relative velocity (0: the full one), and 1 when each
+contact's normal total is held at its simulated normal force (the grounded solver)."""
+# each parameter's slot, by its name
+FRICTION = PARAM_NAMES.index("friction")
+OFFSET = PARAM_NAMES.index("offset")
+POINTS_PER_CONTACT = PARAM_NAMES.index("points_per_contact")
+SQRT_TORQUE_WEIGHT = PARAM_NAMES.index("sqrt_torque_weight")
+REL_WEIGHT = PARAM_NAMES.index("rel_weight")
+TANGENTIAL = PARAM_NAMES.index("tangential")
+GROUNDED = PARAM_NAMES.index("grounded")
 """The contact model used when none is given."""
 
 
@@ -55,8 +76,9 @@ def assemble(
     `params` holds μ, the offset (m), points per contact, √w_τ, the E_rel weight, and 1 for the
     tangential relative velocity (0 for the full one).
     """
-    mu, offset, per_contact = params[0], params[1], int(params[2])
-    torque_scale, rel_weight, tangential = params[3], params[4], params[5] > 0.5
+    mu, offset, per_contact = params[FRICTION], params[OFFSET], int(params[POINTS_PER_CONTACT])
+    torque_scale, rel_weight = params[SQRT_TORQUE_WEIGHT], params[REL_WEIGHT]
+    tangential = params[TANGENTIAL] > 0.5
     for j in range(3):
         if not (math.isfinite(force[j]) and math.isfinite(torque[j]) and math.isfinite(com[j])):
             return -1
@@ -129,23 +151,21 @@ def assemble(
 
 
 def pack_params(config: SurfaceContactConfig) -> FloatArray:
-    """Returns the `params` vector (7,) that `assemble` (the first 6) and the grounded solver
-    (the last: 1 when each contact's normal total is held at its actual normal force) read.
+    """Returns the `params` vector (`PARAM_NAMES`) that `assemble` and the grounded solver read.
 
     Args:
         config: The contact model.
     """
-    return np.array(
-        [
-            config.friction,
-            config.offset,
-            float(config.points_per_contact),
-            math.sqrt(config.torque_weight),
-            config.rel_weight,
-            1.0 if config.rel_velocity is RelativeVelocity.TANGENTIAL else 0.0,
-            1.0 if config.bound is PhysicsModel.GROUNDED else 0.0,
-        ]
-    )
+    values = {
+        "friction": config.friction,
+        "offset": config.offset,
+        "points_per_contact": float(config.points_per_contact),
+        "sqrt_torque_weight": math.sqrt(config.torque_weight),
+        "rel_weight": config.rel_weight,
+        "tangential": 1.0 if config.rel_velocity is RelativeVelocity.TANGENTIAL else 0.0,
+        "grounded": 1.0 if config.bound is PhysicsModel.GROUNDED else 0.0,
+    }
+    return np.array([values[name] for name in PARAM_NAMES])
 
 
 @numba.njit(cache=True)

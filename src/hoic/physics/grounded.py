@@ -26,7 +26,13 @@ from numpy.typing import NDArray
 
 from hoic.physics.bounded_active_set import bounded_active_set, dual_point
 from hoic.physics.dual_active_set import EXIT_OK
-from hoic.physics.dual_problem import assemble, primal_solution
+from hoic.physics.dual_problem import (
+    FRICTION,
+    GROUNDED,
+    SQRT_TORQUE_WEIGHT,
+    assemble,
+    primal_solution,
+)
 from hoic.physics.surface_contact import NUM_EDGES
 
 FloatArray = NDArray[np.float64]
@@ -94,7 +100,7 @@ def assemble_and_solve_grounded(
     if normal_force.shape[0] != contacts:
         num = -1
     capacity = np.zeros(contacts)
-    scale = math.sqrt(1.0 + params[0] * params[0])
+    scale = math.sqrt(1.0 + params[FRICTION] * params[FRICTION])
     pressing = False
     for i in range(contacts if num > 0 else 0):
         if not math.isfinite(normal_force[i]):
@@ -113,7 +119,7 @@ def assemble_and_solve_grounded(
     if num < 0 or not solve:
         return num, EXIT_OK, 0, empty, np.zeros((0, NUM_EDGES)), np.zeros((0, 3)), 0.0, empty
     per_contact = num // contacts
-    held = params.shape[0] > 6 and params[6] > 0.5
+    held = params.shape[0] > GROUNDED and params[GROUNDED] > 0.5
     if held:
         _hold_normal_totals(columns, lower, wrench, per_contact, capacity)
     y, iterations, code = bounded_active_set(
@@ -142,7 +148,7 @@ def assemble_and_solve_grounded(
         )
         dual_point(columns, wrench, np.arange(num), num, multipliers, y)
     lam, forces, objective, residual = primal_solution(
-        columns, lower, multipliers, num, y, params[3]
+        columns, lower, multipliers, num, y, params[SQRT_TORQUE_WEIGHT]
     )
     return num, code, iterations, y, lam, forces, objective, residual
 

@@ -43,7 +43,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from hoic.physics.contacts import Contacts
 from hoic.physics.dual_active_set import EXIT_OK, assemble_and_solve
-from hoic.physics.dual_problem import DEFAULT_CONFIG, assemble_problem, pack_params, primal_solution
+from hoic.physics.dual_problem import (
+    DEFAULT_CONFIG,
+    POINTS_PER_CONTACT,
+    SQRT_TORQUE_WEIGHT,
+    assemble_problem,
+    pack_params,
+    primal_solution,
+)
 from hoic.physics.grounded import assemble_and_solve_grounded
 from hoic.physics.surface_contact import (
     NUM_EDGES,
@@ -203,7 +210,7 @@ class DualSolver:
         Returns:
             (iterations, λ, forces, objective, residual (6,)), or None when DAQP fails.
         """
-        return self._solve_daqp(wrench, rows, params[3])
+        return self._solve_daqp(wrench, rows, params[SQRT_TORQUE_WEIGHT])
 
     def solve(
         self,
@@ -240,7 +247,7 @@ class DualSolver:
                 SolverStatus.NO_MODEL,
             )
         params = self.params(config)
-        self.workspace(contacts.count * int(params[2]) * NUM_EDGES)
+        self.workspace(contacts.count * int(params[POINTS_PER_CONTACT]) * NUM_EDGES)
         omega = contacts.omega_rel_w
         wrench = np.empty(6)
         arguments = (

@@ -20,7 +20,7 @@ import torch
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
-from hoic.envs.kernels import ERROR_NAMES
+from hoic.envs.layout import ERROR_NAMES
 from hoic.envs.reward import REWARD_TERMS
 from hoic.envs.termination import TERMINATION_REASONS
 from hoic.train.config import TrainConfig
