@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from hoic.cli import main
-from hoic.config_io import config_to_dict
+from hoic.config_io import config_to_dict, with_overrides
 from hoic.errors import ConfigError
 from hoic.experiments import fig5, physics, table1, table3, tracking
 from hoic.experiments.ablation import (
@@ -23,7 +23,6 @@ from hoic.experiments.ablation import (
     read_cached,
     run_ablation,
     variant_config,
-    with_switches,
     write_cached,
 )
 from hoic.physics.surface_contact import ContactModel
@@ -58,7 +57,7 @@ def test_variants_differ_exactly_in_their_switches(ablation) -> None:
         # sets the default's own value (the physics experiment's explicit paper bound)
         assert all(any(p == s or p.startswith(f"{s}.") for s in switches) for p in changed), name
         unchanged = set(switches) - switched
-        assert all(with_switches(default, {s: switches[s]}) == default for s in unchanged), name
+        assert all(with_overrides(default, {s: switches[s]}) == default for s in unchanged), name
 
 
 def test_the_switches_of_the_paper_ablations() -> None:
@@ -105,7 +104,7 @@ def test_unknown_variants_and_switches_are_named() -> None:
     with pytest.raises(ConfigError, match="variant"):
         variant_config(table1.ABLATION, AblationConfig(), "n3")
     with pytest.raises(ConfigError, match=r"'future' is not a field of EnvConfig"):
-        with_switches(TrainConfig(), {"env.future": 3})
+        with_overrides(TrainConfig(), {"env.future": 3})
     with pytest.raises(ConfigError, match="budget"):
         AblationConfig(budget=0)
 
@@ -333,3 +332,15 @@ def test_a_bad_variant_stops_before_any_work(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err
     assert "variants = 'n2'" in err and "n1, n5, n10" in err
     assert not out.exists()
+
+
+def test_overrides_by_dotted_path_and_by_mapping() -> None:
+    config = TrainConfig()
+    changed = with_overrides(config, {"env.physics": {"friction": 0.5}, "ppo.log_std": -2.0})
+    assert changed.env.physics.friction == 0.5 and changed.ppo.log_std == -2.0
+    assert changed.env.physics.offset == config.env.physics.offset  # the mapping names one field
+    assert with_overrides(config, {"env.physics.friction": 0.5}) == with_overrides(
+        config, {"env.physics": {"friction": 0.5}}
+    )
+    with pytest.raises(ConfigError, match=r"'fricton' is not a field of SurfaceContactConfig"):
+        with_overrides(config, {"env.physics": {"fricton": 0.5}})

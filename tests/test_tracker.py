@@ -223,7 +223,7 @@ def test_presets_and_their_errors():
         LiftConfig(height=(0.008, 0.002))
     with pytest.raises(ConfigError, match="fingers"):
         ChannelStd(fingers=-1.0)
-    with pytest.raises(ConfigError, match="no field 'sigma'"):
+    with pytest.raises(ConfigError, match="'sigma' is not a field of JitterConfig"):
         TrackerConfig().with_values({"jitter.sigma": 0.1})
 
 

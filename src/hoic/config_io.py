@@ -2,7 +2,8 @@
 
 `config_to_dict` writes every field (enums by value, tuples as lists); `config_from_dict` reads a
 dict of overrides on top of the defaults, field by field, and refuses a key that does not exist,
-naming its full path and the keys that do.
+naming its full path and the keys that do; `with_overrides` replaces values of a config by
+dotted path.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import dataclasses
 import enum
 import types
 import typing
+from collections.abc import Mapping
 from typing import Any, TypeVar
 
 from hoic.errors import ConfigError
@@ -95,3 +97,37 @@ def _read(hint: Any, value: Any, where: str) -> Any:
     if hint is str and not isinstance(value, str):
         raise ConfigError(f"{where} = {value!r}: expected a string")
     return value
+
+
+def with_overrides(config: T, changes: Mapping[str, Any]) -> T:
+    """`config` (a frozen dataclass) with values replaced by dotted field path
+    (``{"env.physics.model": "none"}``, ``{"jitter.std.fingers": 0.02}``): the one override
+    mechanism of hoic's configs. A mapping given for a nested dataclass changes only the fields
+    it names; the dataclasses' own checks run on every replaced level.
+
+    Raises:
+        ConfigError: A path names no field, or a value is refused.
+    """
+    for path, value in changes.items():
+        config = _override(config, path.split("."), value, path)
+    return config
+
+
+def _override(config: Any, names: list[str], value: Any, path: str) -> Any:
+    fields = (
+        [f.name for f in dataclasses.fields(config)] if dataclasses.is_dataclass(config) else []
+    )
+    name = names[0]
+    if name not in fields:
+        raise ConfigError(
+            f"setting {path!r}: {name!r} is not a field of {type(config).__name__}; fix: give a "
+            f"dotted path of fields ({', '.join(fields) or 'it has none'} at this level)"
+        )
+    current = getattr(config, name)
+    if len(names) > 1:
+        value = _override(current, names[1:], value, path)
+    elif dataclasses.is_dataclass(current) and isinstance(value, Mapping):
+        for key, item in value.items():
+            current = _override(current, [key], item, f"{path}.{key}")
+        value = current
+    return dataclasses.replace(config, **{name: value})

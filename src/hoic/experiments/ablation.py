@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 from tqdm import tqdm
 
+from hoic.config_io import with_overrides
 from hoic.errors import ConfigError
 from hoic.evaluate.metrics import METRIC_KEYS
 from hoic.io_utils import atomic_path, write_json_atomic, write_text_atomic
@@ -157,30 +158,6 @@ class Ablation:
             )
 
 
-def with_switches(config: ConfigT, switches: Mapping[str, Any]) -> ConfigT:
-    """`config` (a `TrainConfig`, or any frozen config) with each dotted field path of
-    `switches` set to its value.
-
-    Raises:
-        ConfigError: A path names no field.
-    """
-    for path, value in switches.items():
-        config = _set(config, path, path.split("."), value)
-    return config
-
-
-def _set(config: Any, path: str, names: list[str], value: Any) -> Any:
-    name = names[0]
-    fields = dataclasses.fields(config) if dataclasses.is_dataclass(config) else ()
-    if name not in {f.name for f in fields}:
-        raise ConfigError(
-            f"switch {path!r}: {name!r} is not a field of {type(config).__name__}; fix: give a "
-            "dotted path of config fields, e.g. env.physics.model in a TrainConfig"
-        )
-    inner = value if len(names) == 1 else _set(getattr(config, name), path, names[1:], value)
-    return replace(config, **{name: inner})
-
-
 def compressed_curriculum(config: TrainConfig) -> TrainConfig:
     """`config` with the authors' reward schedule (3,000 iterations, ~150 M samples) run within
     its own iterations: a budget of a few million samples would otherwise see only the start,
@@ -202,7 +179,7 @@ def variant_config(ablation: Ablation, config: AblationConfig, variant: str) -> 
     workers and seed of `config`, with the variant's switches."""
     ablation.check_variants((variant,))
     base = TrainConfig(samples=config.budget, workers=config.workers, seed=config.seed)
-    train = with_switches(base, ablation.variants[variant])
+    train = with_overrides(base, ablation.variants[variant])
     return compressed_curriculum(train) if config.compress_curriculum else train
 
 

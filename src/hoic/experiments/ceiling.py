@@ -41,12 +41,11 @@ from numpy.typing import NDArray
 
 from hoic import __version__
 from hoic.config import ContactConfig, FrictionCone, PDGains
-from hoic.config_io import config_to_dict
+from hoic.config_io import config_to_dict, with_overrides
 from hoic.constants import BUILTIN_OBJECTS
 from hoic.envs import EnvConfig
 from hoic.envs.action import lead_gains, pd_scales
 from hoic.errors import ConfigError, SequenceError
-from hoic.experiments.ablation import with_switches
 from hoic.experiments.table2 import sequences_of, sha256_of
 from hoic.io_utils import write_json_atomic, write_text_atomic
 
@@ -195,7 +194,7 @@ def candidate_config(name: str, base: EnvConfig | None = None) -> EnvConfig:
     candidate's switches."""
     base = base or EnvConfig()
     base = replace(base, action=replace(base.action, compensation=False))
-    return with_switches(base, CANDIDATES[name].switches)
+    return with_overrides(base, CANDIDATES[name].switches)
 
 
 def _wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from hoic import constants as C
+from hoic.config_io import with_overrides
 from hoic.errors import ConfigError
 from hoic.io_utils import json_safe
 
@@ -412,10 +413,7 @@ class TrackerConfig:
         Raises:
             ConfigError: A name does not exist, or a value is invalid.
         """
-        config: Any = self
-        for path, value in changes.items():
-            config = _replace_path(config, path.split("."), value, path)
-        return config
+        return with_overrides(self, changes)
 
     @property
     def enabled(self) -> tuple[str, ...]:
@@ -473,20 +471,3 @@ def _check_artefact(name: str) -> None:
         raise ConfigError(
             f"tracker artefact = {name!r} is unknown. Fix: use one of {', '.join(ARTEFACTS)}."
         )
-
-
-def _replace_path(config: Any, parts: list[str], value: Any, path: str) -> Any:
-    names = [f.name for f in dataclasses.fields(config)]
-    if parts[0] not in names:
-        raise ConfigError(
-            f"tracker setting {path!r}: {type(config).__name__} has no field {parts[0]!r}. "
-            f"Fix: use one of {', '.join(names)}."
-        )
-    current = getattr(config, parts[0])
-    if len(parts) > 1:
-        value = _replace_path(current, parts[1:], value, path)
-    elif dataclasses.is_dataclass(current) and isinstance(value, Mapping):
-        for name, item in value.items():
-            current = _replace_path(current, [name], item, f"{path}.{name}")
-        value = current
-    return dataclasses.replace(config, **{parts[0]: value})
