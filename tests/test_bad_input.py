@@ -147,8 +147,12 @@ def test_a_sequence_longer_than_the_frame_limit_is_refused_before_it_is_read(
             lambda meta: meta["env"].__setitem__("future_frames", 3),
             ("observation_size", "env.future_frames"),
         ),
+        (
+            lambda meta: meta.__setitem__("hidden", [7]),
+            ("layer sizes [617, 256, 256, 26]", "p.json's [617, 7, 26]"),
+        ),
     ],
-    ids=["no training key", "future frames unlike the weights"],
+    ids=["no training key", "future frames unlike the weights", "layers unlike the weights"],
 )
 def test_a_policy_description_unlike_its_weights_is_refused(
     change, needles, short_input: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
