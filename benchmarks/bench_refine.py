@@ -97,9 +97,9 @@ def main() -> None:
     for t in range(sequence.num_frames):
         frame = frame_state(sequence, t)
         tic = time.perf_counter()
-        out = refiner.push(frame)
+        out = refiner.push(frame, valid=bool(sequence.valid_mask[t]))
         elapsed = time.perf_counter() - tic
-        if out is not None:
+        if out:  # the pushes that emit a refined frame
             latencies.append(elapsed)
     refiner.flush()
     ms = np.array(latencies) * 1e3

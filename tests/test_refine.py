@@ -303,3 +303,16 @@ def test_env_without_references_only_follows(clip: Sequence) -> None:
     shorter = build_reference(env.scene, clip.slice_frames(0, 5))
     with pytest.raises(ConfigError, match="fewer"):
         env.extend_reference(shorter)
+
+
+def test_smoothing_is_scipys_savitzky_golay_frame_by_frame() -> None:
+    from scipy.signal import savgol_filter
+
+    from hoic.data.smoothing import smooth_values
+
+    values = np.random.default_rng(0).normal(size=(40, 3))
+    whole = smooth_values(values, 9, 2)
+    expected = savgol_filter(values, 9, 2, axis=0, mode="interp")
+    np.testing.assert_allclose(whole, expected, rtol=0, atol=1e-12)
+    frames = [39, 0, 3, 20, 36]  # any frames, in any order: the values of the whole track
+    np.testing.assert_array_equal(smooth_values(values, 9, 2, frames), whole[frames])

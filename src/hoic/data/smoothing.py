@@ -11,6 +11,8 @@ returned as it is.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import savgol_coeffs
@@ -26,6 +28,23 @@ def _plan(
     """The frames to evaluate (all when None) and the first frame of each one's window."""
     frames = np.arange(num) if frames is None else np.asarray(frames, dtype=np.int64)
     return frames, np.clip(frames - window // 2, 0, num - window)
+
+
+@functools.lru_cache(maxsize=1024)
+def _coefficients(window: int, order: int, pos: int) -> FloatArray:
+    """The weights (window,) that evaluate the fitted polynomial at `pos` in its window."""
+    weights = savgol_coeffs(window, order, pos=pos, use="dot")
+    weights.setflags(write=False)
+    return weights
+
+
+def _weights(
+    frames: NDArray[np.int64], starts: NDArray[np.int64], window: int, order: int
+) -> FloatArray:
+    """Each frame's weights (K, window): frame t's polynomial evaluated at t."""
+    return np.array([_coefficients(window, order, int(pos)) for pos in frames - starts]).reshape(
+        frames.size, window
+    )
 
 
 def smooth_values(
@@ -46,15 +65,12 @@ def smooth_values(
     frames, starts = _plan(values.shape[0], frames, window)
     if values.shape[0] < window:
         return values[frames].copy()
-    out = np.empty((frames.size, *values.shape[1:]))
-    for pos in np.unique(frames - starts):
-        chosen = np.flatnonzero(frames - starts == pos)
-        weights = savgol_coeffs(window, order, pos=int(pos), use="dot")
-        total = np.zeros((chosen.size, *values.shape[1:]))
-        for k, weight in enumerate(weights):  # elementwise: the same sums for any frames
-            total += weight * values[starts[chosen] + k]
-        out[chosen] = total
-    return out
+    weights = _weights(frames, starts, window, order)
+    shape = (frames.size,) + (1,) * (values.ndim - 1)
+    total = np.zeros((frames.size, *values.shape[1:]))
+    for k in range(window):  # elementwise, in window order: the same sums for any frames
+        total += weights[:, k].reshape(shape) * values[starts + k]
+    return total
 
 
 def smooth_rotations(
@@ -80,13 +96,9 @@ def smooth_rotations(
     if quats.shape[0] < window:
         return quats[frames].copy()
     inverse = quat_conjugate(quats[frames])
-    out = np.empty((frames.size, 4))
-    for pos in np.unique(frames - starts):
-        chosen = np.flatnonzero(frames - starts == pos)
-        weights = savgol_coeffs(window, order, pos=int(pos), use="dot")
-        delta = np.zeros((chosen.size, 3))
-        for k, weight in enumerate(weights):
-            relative = quat_multiply(inverse[chosen], quats[starts[chosen] + k])
-            delta += weight * quat_to_rotvec(relative)
-        out[chosen] = quat_multiply(quats[frames[chosen]], quat_from_rotvec(delta))
-    return out
+    weights = _weights(frames, starts, window, order)
+    delta = np.zeros((frames.size, 3))
+    for k in range(window):
+        relative = quat_multiply(inverse, quats[starts + k])
+        delta += weights[:, k, None] * quat_to_rotvec(relative)
+    return quat_multiply(quats[frames], quat_from_rotvec(delta))
