@@ -316,3 +316,24 @@ def test_smoothing_is_scipys_savitzky_golay_frame_by_frame() -> None:
     np.testing.assert_allclose(whole, expected, rtol=0, atol=1e-12)
     frames = [39, 0, 3, 20, 36]  # any frames, in any order: the values of the whole track
     np.testing.assert_array_equal(smooth_values(values, 9, 2, frames), whole[frames])
+
+
+def test_a_shipped_policy_streams_exactly_its_offline_refinement() -> None:
+    """The shipped policies smooth the fingers over 61 frames, more than their look-ahead (45):
+    the stream waits for the first 61 frames, then gives the offline refinement bit for bit."""
+    from hoic.policy.bundled_policies import bundled_policy_path
+
+    policy = Policy.load(bundled_policy_path("box"))
+    clip = load_sequence(bundled_sequences("box")[0]).slice_frames(0, 130)
+    offline = refine_sequence(policy, clip).sequence
+    refiner = StreamingRefiner(policy, "box", hand_scale=clip.hand_scale)
+    frames, first = [], None
+    for t in range(clip.num_frames):
+        out = refiner.push(frame_state(clip, t), valid=bool(clip.valid_mask[t]))
+        first = t if out and first is None else first
+        frames += out
+    frames += refiner.flush()
+    assert first == 60 and refiner.lookahead == 45
+    for name in _POSE:
+        streamed = np.array([getattr(f.state, name) for f in frames])
+        np.testing.assert_array_equal(streamed, getattr(offline, name), err_msg=name)

@@ -27,7 +27,10 @@ class StreamingRefiner:
 
     The refined frame t comes out of the `push` of input frame t + N; `flush` returns the rest
     once the stream ends. On the same frames (lost ones included) the output equals
-    `refine_sequence`'s.
+    `refine_sequence`'s. With input smoothing over W frames the first frames' smoothed poses
+    depend on the stream's first W frames, so nothing comes out before frame W − 1 has arrived
+    (2 s with the shipped policies' 61-frame finger window); the frames then due come out
+    together.
 
     Frames carry their place in the stream: an index (counted from the first frame's) or a
     timestamp (s, from the first frame's; rounded to the policy's rate), or neither, when each
@@ -92,6 +95,8 @@ class StreamingRefiner:
             bridge_frames=config.bridge_frames,
         )
         self._bridging = config.bridge_frames is not None
+        window = max(config.smoothing_window, config.finger_window)
+        self._warmup = window if window > 1 else 0
         self._origin: tuple[int | None, float | None] | None = None  # the first frame's place
         self._emitted = 0
         self._flushed = False
@@ -235,10 +240,14 @@ class StreamingRefiner:
         return poses
 
     def _ready(self) -> list[RefinedFrame]:
-        """The refined frame that the input so far completes, if any."""
-        if self._builder.num_frames - 1 < self._emitted + self.lookahead:
-            return []
-        return [self._next()]
+        """The refined frames that the input so far completes: each frame t once frame
+        t + lookahead has arrived and, while the smoothing window is longer than the stream,
+        none (the first frames' windows are the stream's first W frames)."""
+        arrived = self._builder.num_frames
+        out = []
+        while arrived >= self._warmup and arrived - 1 >= self._emitted + self.lookahead:
+            out.append(self._next())
+        return out
 
     def flush(self) -> list[RefinedFrame]:
         """Ends the stream: refines the frames still waiting for their look-ahead."""
