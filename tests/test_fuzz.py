@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -22,7 +23,7 @@ from hypothesis.extra import numpy as hnp
 from hoic.data import Sequence, load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.data.sequence import POSE_FIELDS
-from hoic.errors import HoicError
+from hoic.errors import HoicError, SequenceWarning
 from hoic.policy import Policy
 from hoic.refine import StreamingRefiner
 from hoic.scene.state import HandObjectState, frame_state
@@ -100,7 +101,9 @@ def _load(data: bytes) -> Sequence | None:
         path = Path(folder) / "fuzz.npz"
         path.write_bytes(data)
         try:
-            return load_sequence(path)
+            with warnings.catch_warnings():  # repaired values (clipped angles) are answers too
+                warnings.simplefilter("ignore", SequenceWarning)
+                return load_sequence(path)
         except HoicError as error:
             assert str(error)  # a message that names what is wrong
             return None
