@@ -154,21 +154,25 @@ class SequenceEvaluation:
         Args:
             frames: Which frames count (T,) bool.
         """
-        f = self.frames
-        mask = np.asarray(frames, dtype=bool)
-        summary = {
-            "ape_px": _ape_mean(f.ape_px[mask], f.ape_tips[mask]),
-            "obj_iou": _finite_mean(f.obj_iou[mask]),
-            "phys_ratio": 100.0 * float(f.plausible[mask].mean()) if mask.any() else math.nan,
-            "penetration_mm": _finite_mean(f.penetration_mm[mask]),
-            "hand_accel": math.nan,
-            "object_accel": math.nan,
-            "tip_err_mm": _finite_mean(f.tip_err_mm[mask]),
-            "mpjpe_mm": _finite_mean(f.mpjpe_mm[mask]),
-            "obj_pos_err_mm": _finite_mean(f.obj_pos_err_mm[mask]),
-            "obj_rot_err_deg": _finite_mean(f.obj_rot_err_deg[mask]),
-        }
-        return {key: summary[key] for key in METRIC_KEYS}
+        return _frame_summary(self.frames, np.asarray(frames, dtype=bool))
+
+
+def _frame_summary(f: FrameMetrics, mask: NDArray[np.bool_]) -> dict[str, float]:
+    """The per-frame metrics averaged over the `mask` frames (`METRIC_KEYS` order; the
+    accelerations, a whole sequence's, NaN)."""
+    summary = {
+        "ape_px": _ape_mean(f.ape_px[mask], f.ape_tips[mask]),
+        "obj_iou": _finite_mean(f.obj_iou[mask]),
+        "phys_ratio": 100.0 * float(f.plausible[mask].mean()) if mask.any() else math.nan,
+        "penetration_mm": _finite_mean(f.penetration_mm[mask]),
+        "hand_accel": math.nan,
+        "object_accel": math.nan,
+        "tip_err_mm": _finite_mean(f.tip_err_mm[mask]),
+        "mpjpe_mm": _finite_mean(f.mpjpe_mm[mask]),
+        "obj_pos_err_mm": _finite_mean(f.obj_pos_err_mm[mask]),
+        "obj_rot_err_deg": _finite_mean(f.obj_rot_err_deg[mask]),
+    }
+    return {key: summary[key] for key in METRIC_KEYS}
 
 
 def _poses(sequence: Sequence) -> dict[str, FloatArray]:
@@ -586,16 +590,9 @@ def _evaluate(
         num_contacts=audit.num_contacts,
         plausible=audit.plausible,
     )
-    summary = {
-        "ape_px": _ape_mean(ape, ape_tips),
-        "obj_iou": _finite_mean(iou),
-        **_physics_summary(audit),
-        "tip_err_mm": _finite_mean(tip_err),
-        "mpjpe_mm": _finite_mean(mpjpe),
-        "obj_pos_err_mm": _finite_mean(pos_err),
-        "obj_rot_err_deg": _finite_mean(rot_err),
-    }
-    return SequenceEvaluation(frames, {key: summary[key] for key in METRIC_KEYS})
+    # every frame, the physics (and the accelerations) as the audit summarises them
+    summary = {**_frame_summary(frames, np.ones(num, dtype=bool)), **_physics_summary(audit)}
+    return SequenceEvaluation(frames, summary)
 
 
 def sequence_metrics(

@@ -159,8 +159,10 @@ class StreamingRefiner:
                 expected,
             )
         lost = not valid or frame is None
-        used = frame is not None and (not lost or not self._bridging)  # else bridged
-        poses = self._checked(frame, position) if frame is not None and used else None
+        # a lost frame's pose is not used where the reference bridges it
+        poses = (
+            None if frame is None or (lost and self._bridging) else self._checked(frame, position)
+        )
         if expected == 0 and poses is None:
             raise SequenceError(
                 "valid",
