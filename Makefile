@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.hoic-installed
 
-.PHONY: demo test lint format system-deps clean
+.PHONY: demo test test-slow lint format system-deps clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -28,9 +28,19 @@ system-deps:
 demo: system-deps $(STAMP)
 	MUJOCO_GL=egl $(BIN)/hoic demo --out demo-output
 
+# The tests run in TEST_WORKERS processes (pytest-xdist). Python's bytecode caches are written
+# even where PYTHONDONTWRITEBYTECODE is set: without them every test process (and every CLI or
+# training subprocess a test starts) recompiles every module it imports.
+TEST_WORKERS ?= 2
+PYTEST := env -u PYTHONDONTWRITEBYTECODE MUJOCO_GL=egl $(BIN)/python -m pytest
+
 test: system-deps $(STAMP)
 	$(BIN)/ruff check src tests benchmarks scripts
-	MUJOCO_GL=egl $(BIN)/python -m pytest
+	$(PYTEST) -n $(TEST_WORKERS) --dist worksteal
+
+# The long tests (training runs, resumes, the long fuzzing, Ray): CI runs them after `make test`.
+test-slow: system-deps $(STAMP)
+	$(PYTEST) -n $(TEST_WORKERS) --dist worksteal -m slow
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks scripts

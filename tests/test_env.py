@@ -102,6 +102,19 @@ def test_same_seed_gives_identical_rollouts(box_env: HOImitationEnv) -> None:
     assert a[1] != c[1]
 
 
+def test_a_strided_action_acts_like_its_contiguous_copy(box_env: HOImitationEnv) -> None:
+    rng = np.random.default_rng(3)
+    actions = np.clip(rng.normal(0.0, 0.05, size=(box_env.action_space.shape[0], 2)), -1, 1)
+    strided = actions[:, 0]  # a column: a view with a stride of two entries
+    steps = []
+    for action in (strided, np.ascontiguousarray(strided)):
+        box_env.reset(options={"sequence": 0, "frame": 5})
+        steps.append(box_env.step(action)[4])
+    assert not strided.flags.c_contiguous
+    assert steps[0] == steps[1]
+    assert steps[0]["compensation_factor"] == 1.0 and steps[0]["residual_force"] > 0.0
+
+
 def test_observations_finite_and_rewards_are_products(box_env: HOImitationEnv) -> None:
     observations, rewards, infos = rollout(box_env, 1, 40)
     for obs in observations:
@@ -242,7 +255,7 @@ def test_compensation_alone_carries_a_free_object() -> None:
 
 
 def _reference_with(env: HOImitationEnv, **changes: np.ndarray) -> None:
-    env.references = (dataclasses.replace(env.references[0], **changes),)
+    env.references = (env.references[0]._replace(**changes),)
 
 
 @pytest.mark.parametrize(
@@ -440,7 +453,7 @@ def test_compiled_step_matches_the_physics_and_reward_modules(box_env: HOImitati
             # The DAQP path (taken when the compiled solver gives up) finds the same optimum.
             box_env._finish_with_daqp()
             at = RECORD_NAMES.index("residual_force")
-            assert box_env._record[at] == pytest.approx(info["residual_force"], abs=1e-7)
+            assert box_env._out.record[at] == pytest.approx(info["residual_force"], abs=1e-7)
             checked += 1
         if terminated or truncated:
             break

@@ -16,7 +16,8 @@ from hoic.cli import main
 from hoic.data import Sequence, load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import SequenceError
-from hoic.evaluate.metrics import METRIC_KEYS, MetricsConfig
+from hoic.evaluate.metric_records import SEQUENCE_METRICS
+from hoic.evaluate.metrics import MetricsConfig
 from hoic.evaluate.runner import EvaluationConfig, evaluate_refinement
 from hoic.evaluate.support import compensation_share
 from hoic.policy import Policy
@@ -44,7 +45,7 @@ def test_every_metric_for_every_column(
     result = evaluate_refinement(clip, refined, tmp_path / "report", config)
     report = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert report["columns"] == ["input", "smoothing", "pd_only", "hoic"]
-    for key in METRIC_KEYS:
+    for key in SEQUENCE_METRICS:
         for column in report["columns"]:
             value = report["metrics"][key][column]
             assert value is not None and math.isfinite(value), (key, column)
@@ -106,7 +107,7 @@ def test_lost_frames_get_metrics_of_their_own(
         assert report["lost_frames"]["hand_accel"][column] is None  # a whole sequence's
     everything = result.evaluations["hoic"].summary_over(np.ones(FRAMES, dtype=bool))
     summary = result.evaluations["hoic"].summary
-    for key in METRIC_KEYS:
+    for key in SEQUENCE_METRICS:
         if not key.endswith("accel"):
             assert everything[key] == pytest.approx(summary[key]), key
     markdown = (tmp_path / "report" / "table.md").read_text()

@@ -13,8 +13,8 @@ from hoic.data import Sequence, load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.data.sequence import HAND_SCALE_KEY
 from hoic.evaluate.baselines import smooth_and_push_out
+from hoic.evaluate.metric_records import SEQUENCE_METRICS
 from hoic.evaluate.metrics import (
-    METRIC_KEYS,
     MetricsConfig,
     evaluate_sequence,
     evaluate_sequences,
@@ -62,14 +62,15 @@ def test_the_columns_differ_where_the_test_needs_them_to(columns) -> None:
     assert not np.allclose(sequences["smoothed"].hand_joints, sequences["input"].hand_joints)
 
 
+@pytest.mark.slow
 def test_several_columns_give_exactly_each_column_alone(columns) -> None:
     sequences, truth = columns
     together = evaluate_sequences(sequences, truth, CONFIG)
     assert list(together) == list(sequences)
     for name, sequence in sequences.items():
         alone = evaluate_sequence(sequence, truth, CONFIG)
-        assert list(together[name].summary) == list(METRIC_KEYS)
-        for key in METRIC_KEYS:
+        assert list(together[name].summary) == list(SEQUENCE_METRICS)
+        for key in SEQUENCE_METRICS:
             a, b = together[name].summary[key], alone.summary[key]
             assert a == b or (math.isnan(a) and math.isnan(b)), (name, key, a, b)
         for field in dataclasses.fields(alone.frames):

@@ -2,7 +2,7 @@
 and the streaming refiner's push. Whatever arrives, the answer is a result or a `HoicError`
 (never another exception), and a refused frame leaves the refiner as it was.
 
-The default run tries 2,300 cases; ``-m slow`` runs ten times as many."""
+The default run tries 1,000 cases; ``-m slow`` (in CI) runs 23,000."""
 
 from __future__ import annotations
 
@@ -219,12 +219,12 @@ def _fuzz(strategy: st.SearchStrategy, examples: int) -> Callable:
     return wrap
 
 
-@_fuzz(archives(), 1000)
+@_fuzz(archives(), 400)
 def test_the_loader_answers_every_archive(arrays: dict[str, object]) -> None:
     _loads_archives(arrays)
 
 
-@_fuzz(damaged(), 600)
+@_fuzz(damaged(), 300)
 def test_the_loader_answers_every_damaged_file(data: bytes) -> None:
     _loads_damaged_bytes(data)
 
@@ -242,7 +242,7 @@ def test_the_loader_answers_every_damaged_file_long(data: bytes) -> None:
 
 
 def test_a_stream_answers_every_push(stream: _Stream) -> None:
-    settings(max_examples=700, **_FUZZ)(given(pushes())(lambda p: _pushes(stream, p)))()
+    settings(max_examples=300, **_FUZZ)(given(pushes())(lambda p: _pushes(stream, p)))()
 
 
 @pytest.mark.slow

@@ -87,10 +87,10 @@ def test_a_streamed_reference_bridges_as_the_whole_input_at_once(
         pose = [getattr(lossy, name)[t] for name in _POSE]
         builder.append(*(pose if lossy.valid[t] else [None] * 5), valid=bool(lossy.valid[t]))
     streamed = builder.reference()
-    for field in dataclasses.fields(offline):
-        if field.name != "fps":
+    for name in offline._fields:
+        if name != "fps":
             np.testing.assert_array_equal(
-                getattr(streamed, field.name), getattr(offline, field.name), err_msg=field.name
+                getattr(streamed, name), getattr(offline, name), err_msg=name
             )
     assert streamed.bridged[LOST].all() and not streamed.bridged[lossy.valid].any()
     # the garbage is gone: the lost frames' object lies between its valid neighbours

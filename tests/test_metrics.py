@@ -16,8 +16,8 @@ from hoic.data import Sequence, load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.data.sequence import POSE_FIELDS
 from hoic.errors import SequenceError
+from hoic.evaluate.metric_records import SEQUENCE_METRICS
 from hoic.evaluate.metrics import (
-    METRIC_KEYS,
     MetricsConfig,
     PinholeCamera,
     ape_px,
@@ -115,7 +115,7 @@ def test_hand_points_scale_about_the_root(box_input):
 
 def test_poses_equal_to_the_ground_truth_have_no_error(box_input):
     summary = sequence_metrics(_exact(box_input), config=NO_IOU)
-    assert list(summary) == list(METRIC_KEYS)
+    assert list(summary) == list(SEQUENCE_METRICS)
     for key in (*GT_KEYS, "ape_px"):
         assert summary[key] == pytest.approx(0.0, abs=1e-9), key
     assert math.isnan(summary["obj_iou"])  # not rendered
@@ -233,7 +233,7 @@ def test_missing_camera_raises_naming_the_field(box_input):
 
 def test_without_ground_truth_only_the_physics_metrics_apply(box_input):
     summary = sequence_metrics(dataclasses.replace(box_input, gt={}))
-    assert list(summary) == list(METRIC_KEYS)
+    assert list(summary) == list(SEQUENCE_METRICS)
     assert all(math.isnan(summary[key]) for key in (*GT_KEYS, "ape_px", "obj_iou"))
     assert all(math.isfinite(summary[key]) for key in PHYSICS_KEYS)
 

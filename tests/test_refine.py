@@ -128,10 +128,10 @@ def test_reference_builder_smooths_like_the_whole_input_at_once(
         if t in (3, 20):  # a reference read mid-stream changes nothing of the final one
             builder.reference()
     streamed = builder.reference()
-    for field in dataclasses.fields(offline):
-        if field.name != "fps":
+    for name in offline._fields:
+        if name != "fps":
             np.testing.assert_array_equal(
-                getattr(streamed, field.name), getattr(offline, field.name), err_msg=field.name
+                getattr(streamed, name), getattr(offline, name), err_msg=name
             )
     # smoothing takes out the tracker's jitter: the palm's frame-to-frame acceleration falls
     raw = build_reference(scene, clip)

@@ -148,3 +148,15 @@ def test_plot_frames_refuses_bad_input(per_frame: dict, tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="plot_frames"):
         plot_frames(per_frame, 30.0, tmp_path / "frames.png")
     assert not (tmp_path / "frames.png").exists()
+
+
+def test_every_table_and_target_names_a_metric_record() -> None:
+    from hoic.evaluate.metric_records import SEQUENCE_METRICS, is_metric, metric
+    from hoic.evaluate.targets import TARGETS
+    from hoic.experiments import ablation, ceiling, table2
+
+    keys = [*table2.METRICS, *ablation.REPORTED, *ablation.ABLATION_METRICS]
+    keys += [t.metric for t in TARGETS] + [m.key for m in ceiling.METRICS[:-1]]
+    assert all(is_metric(key) for key in keys)
+    assert all(metric(key).per_sequence for key in SEQUENCE_METRICS)
+    assert not metric("resets_per_min").per_sequence

@@ -197,6 +197,7 @@ def test_a_recorded_frame_is_one_state_of_the_simulation() -> None:
     np.testing.assert_array_equal(recording.servo_targets[0], data.ctrl[index.actuators])
 
 
+@pytest.mark.slow
 def test_ground_truth_passes_its_own_physics_audit() -> None:
     """The generator's truth is physical by the audit's measure (both criteria), and every
     frame carries the servo targets that made it."""

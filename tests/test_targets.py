@@ -6,11 +6,12 @@ import math
 
 import pytest
 
+from hoic.errors import ConfigError
 from hoic.evaluate.targets import TARGETS, Target, check_targets, format_checks
 
 
 def test_an_absolute_lower_bound() -> None:
-    target = Target("phys_ratio", higher_is_better=True, absolute=90.0)
+    target = Target("phys_ratio", absolute=90.0)
     assert target.rule() == "≥ 90"
     assert target.check(90.0, math.nan).met  # the input does not matter
     assert not target.check(89.9, 100.0).met
@@ -18,33 +19,33 @@ def test_an_absolute_lower_bound() -> None:
 
 
 def test_an_absolute_upper_bound() -> None:
-    target = Target("comp_share", higher_is_better=False, absolute=0.2)
+    target = Target("comp_share", absolute=0.2)
     assert target.rule() == "≤ 0.2"
     assert target.check(0.2, math.nan).met
     assert not target.check(0.21, math.nan).met
 
 
 def test_a_relative_bound_scales_the_input() -> None:
-    target = Target("hand_accel", higher_is_better=False, relative=0.8)
+    target = Target("hand_accel", relative=0.8)
     assert target.rule() == "≤ 0.8 × input"
     check = target.check(0.8, 1.0)
     assert check.met and check.bound == pytest.approx(0.8)
     assert not target.check(0.81, 1.0).met
-    higher = Target("obj_iou", higher_is_better=True, relative=1.0)
+    higher = Target("obj_iou", relative=1.0)
     assert higher.rule() == "≥ input"
     assert higher.check(0.7, 0.7).met and not higher.check(0.69, 0.7).met
 
 
 def test_a_strict_relative_bound_with_an_absolute_one() -> None:
     """Penetration: at most 1 mm and less than the input's; the bound is the tighter one."""
-    target = Target("penetration_mm", False, absolute=1.0, relative=1.0, strict_relative=True)
+    target = Target("penetration_mm", absolute=1.0, relative=1.0, strict_relative=True)
     assert target.rule() == "≤ 1 and < input"
     assert not target.check(0.5, 0.5).met  # equal to the input: not less
     assert target.check(0.49, 0.5).met
     assert target.check(0.49, 0.5).bound == 0.5
     above = target.check(1.1, 2.0)  # less than the input, above 1 mm
     assert not above.met and above.bound == 1.0
-    strict_higher = Target("x", True, relative=1.0, strict_relative=True)
+    strict_higher = Target("obj_iou", relative=1.0, strict_relative=True)
     assert strict_higher.rule() == "> input"
     assert not strict_higher.check(1.0, 1.0).met and strict_higher.check(1.01, 1.0).met
 
@@ -53,14 +54,14 @@ def test_a_strict_relative_bound_with_an_absolute_one() -> None:
     ("value", "reference"), [(math.nan, 1.0), (0.1, math.nan), (math.nan, math.nan)]
 )
 def test_a_missing_value_or_input_is_not_met(value: float, reference: float) -> None:
-    target = Target("tip_err_mm", higher_is_better=False, relative=1.0)
+    target = Target("tip_err_mm", relative=1.0)
     check = target.check(value, reference)
     assert not check.met
     assert math.isnan(check.bound) == math.isnan(reference)
 
 
 def test_an_absolute_target_with_a_missing_value_is_not_met() -> None:
-    check = Target("contact_support", True, absolute=0.8).check(math.nan, 1.0)
+    check = Target("contact_support", absolute=0.8).check(math.nan, 1.0)
     assert not check.met and check.bound == 0.8 and math.isnan(check.value)
 
 
@@ -127,7 +128,7 @@ def test_each_failed_target_is_reported() -> None:
 
 def test_other_columns_and_targets() -> None:
     metrics = {"phys_ratio": {"pd_only": 0.4, "smoothing": 72.0}}
-    targets = (Target("phys_ratio", True, absolute=50.0), Target("hand_accel", False, 1.0))
+    targets = (Target("phys_ratio", absolute=50.0), Target("hand_accel", 1.0))
     checks = check_targets(metrics, column="smoothing", reference="pd_only", targets=targets)
     assert [(c.metric, c.met) for c in checks] == [("phys_ratio", True), ("hand_accel", False)]
 
@@ -144,5 +145,12 @@ def test_format_checks_is_a_markdown_table() -> None:
     assert "| comp_share ≤ 0.05 | 3.13 | 0.05 | no |" in lines
     assert "| hand_accel ≤ 0.8 × input | 0.5 | 0.8 | yes |" in lines
     assert "| obj_iou ≥ input − 0.02 | 0.585 | 0.58 | yes |" in lines
-    missing = format_checks([Target("obj_iou", True, relative=1.0).check(math.nan, math.nan)])
+    missing = format_checks([Target("obj_iou", relative=1.0).check(math.nan, math.nan)])
     assert missing.splitlines()[2] == "| obj_iou ≥ input | — | — | no |"
+
+
+def test_a_target_takes_its_direction_from_the_metric_record() -> None:
+    assert Target("obj_iou", absolute=0.5).rule() == "≥ 0.5"
+    assert Target("ape_px", absolute=5.0).rule() == "≤ 5"
+    with pytest.raises(ConfigError, match="metric = 'iou' is unknown"):
+        Target("iou", absolute=0.5)

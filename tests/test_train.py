@@ -133,6 +133,7 @@ def _final_policy(run: Path) -> dict[str, torch.Tensor]:
     return {k: v for k, v in tensors.items() if not k.startswith("torch_rng")}
 
 
+@pytest.mark.slow
 def test_resume_continues_bit_for_bit(
     data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -176,6 +177,7 @@ def test_resume_continues_bit_for_bit(
         )
 
 
+@pytest.mark.slow
 def test_cli_trains_a_finished_run_further(data_dir: Path, tmp_path: Path) -> None:
     """`hoic train --resume --samples N` keeps the run's own config (not the defaults) and
     raises only its budget."""
@@ -194,6 +196,7 @@ def test_cli_trains_a_finished_run_further(data_dir: Path, tmp_path: Path) -> No
     assert len((run / "progress.csv").read_text().splitlines()) == 3
 
 
+@pytest.mark.slow
 def test_ctrl_c_writes_a_checkpoint_at_exit(
     data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -212,6 +215,7 @@ def test_ctrl_c_writes_a_checkpoint_at_exit(
     assert latest_checkpoint(tmp_path / "run").name == "iter_000001"
 
 
+@pytest.mark.slow
 def test_a_signal_during_the_update_stops_after_the_iteration_is_finished_and_logged(
     data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -233,6 +237,7 @@ def test_a_signal_during_the_update_stops_after_the_iteration_is_finished_and_lo
     assert len((tmp_path / "run" / "progress.csv").read_text().splitlines()) == 1 + 2
 
 
+@pytest.mark.slow
 def test_exported_policy_acts_like_the_trained_one(
     data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -333,6 +338,7 @@ def test_each_hand_size_gets_its_own_envs(tmp_path: Path) -> None:
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_corrupted_or_foreign_checkpoints_are_refused(
     data_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -369,6 +375,7 @@ def test_compiled_policy_forward_matches_pytorch() -> None:
         )
 
 
+@pytest.mark.slow
 def test_sigterm_checkpoints_the_last_iteration_and_the_run_resumes_bit_for_bit(
     data_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from collections.abc import Sequence as SequenceOf
 from dataclasses import replace
 from typing import Any
@@ -19,6 +20,16 @@ from hoic.envs import kernels
 from hoic.envs.action import action_size, lead_gains, pd_scales, wrench_scales
 from hoic.envs.config import EnvConfig, RewardConfig
 from hoic.envs.grip import GripProbe
+from hoic.envs.kernel_inputs import (
+    ActionSettings,
+    ContactArrays,
+    ModelArrays,
+    QpWorkspace,
+    SimArrays,
+    StepBuffers,
+    StepSettings,
+    entry_point,
+)
 from hoic.envs.observation import observation_size
 from hoic.envs.reference import Reference, build_reference
 from hoic.envs.reward import pack_reward, physics_value, reward_values
@@ -196,29 +207,24 @@ class HOImitationEnv(gym.Env):
             for seq in sequences
         )
         self._starts = np.cumsum([ref.num_frames - 1 for ref in self.references])
-        self._pd_scale = pd_scales(config.action)
-        self._lead = lead_gains(config.action, config.scene.hand)
-        self._target_offset = 1 if config.action.lead_targets else 0
         model = self.scene.model
         weight = float(model.body_mass[index.object_body] * np.linalg.norm(model.opt.gravity))
         self._full_wrench_scale = wrench_scales(
             config.action, weight, characteristic_length(self.scene)
         )
-        self._wrench_scale = self._full_wrench_scale.copy()
+        self._action = ActionSettings(
+            target_offset=1 if config.action.lead_targets else 0,
+            lead=lead_gains(config.action, config.scene.hand),
+            grip=float(config.action.grip),
+            pd_scale=pd_scales(config.action),
+            wrench_scale=self._full_wrench_scale.copy(),
+        )
         self._compensation_factor = 1.0
-        self._bodies = np.concatenate([[index.palm_body], index.hand_bodies[1:]]).astype(np.int64)
-        self._sites = index.fingertip_sites.astype(np.int64)
         self._obj = int(index.object_body)
         self._obj_qvel = slice(int(index.object_dofs[0]), int(index.object_dofs[0]) + 6)
-        self._roles = geom_roles(self.scene)
         self._push_out = GripProbe(model, index) if config.push_out_start else None
         self._solver = DualSolver()
-        self._qp_params = self._solver.params(config.physics)
-        self._qp_wrench = np.zeros(6)
-        self._wrench = np.zeros(6)
-        self._residual = np.zeros(6)
-        self._contact_totals = np.zeros(TOTALS_SIZE)
-        self._velocity_state = np.zeros(6)
+        self._workspace = QpWorkspace(*self._solver.workspace(0))
         if not config.action.compensation:
             self._physics_mode = kernels.PHYSICS_OFF
         elif config.contact_model is ContactModel.NONE:
@@ -227,8 +233,15 @@ class HOImitationEnv(gym.Env):
             self._physics_mode = kernels.PHYSICS_GROUNDED
         else:
             self._physics_mode = kernels.PHYSICS_QP
-        self._termination = pack_termination(config.termination)
-        self._reward_params = pack_reward(config.reward)
+        self._settings = StepSettings(
+            future=int(config.future_frames),
+            bound=float(config.observation_bound),
+            fps=float(config.policy_frequency),
+            physics_mode=self._physics_mode,
+            qp=self._solver.params(config.physics),
+            reward=pack_reward(config.reward),
+            thresholds=pack_termination(config.termination),
+        )
         self._reward_config: RewardConfig = config.reward
         self.profile: dict[str, float] | None = None
         self._profile_turn = 0
@@ -239,8 +252,15 @@ class HOImitationEnv(gym.Env):
         self.action_space = gym.spaces.Box(
             -1.0, 1.0, shape=(action_size(config.action),), dtype=np.float32
         )
-        self._obs = np.zeros(n_obs, dtype=np.float32)
-        self._record = np.zeros(kernels.RECORD_SIZE)
+        self._out = StepBuffers(
+            obs=np.zeros(n_obs, dtype=np.float32),
+            record=np.zeros(kernels.RECORD_SIZE),
+            velocity_state=np.zeros(6),
+            wrench=np.zeros(6),
+            residual=np.zeros(6),
+            contact_totals=np.zeros(TOTALS_SIZE),
+            qp_wrench=np.zeros(6),
+        )
         self._ref: Reference | None = self.references[0] if self.references else None
         self._sequence = 0
         self._t = 0
@@ -251,21 +271,21 @@ class HOImitationEnv(gym.Env):
     def _bind_views(self) -> None:
         """Caches the numpy views of the model and data arrays that every step reads (each
         attribute access of MuJoCo's bindings costs about a microsecond after a step)."""
-        model, data = self.scene.model, self.scene.data
-        self._model_views = (
-            self._roles,
-            model.geom_bodyid,
-            model.body_rootid,
-            self._bodies,
-            self._sites,
-            self._obj,
-            self._obj_qvel.start,
-            float(model.body_mass[self._obj]),
-            np.array(model.body_inertia[self._obj]),
-            np.array(model.opt.gravity),
-            bool(model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL),
+        model, data, index = self.scene.model, self.scene.data, self.scene.index
+        self._model_arrays = ModelArrays(
+            roles=geom_roles(self.scene),
+            geom_bodyid=model.geom_bodyid,
+            body_rootid=model.body_rootid,
+            bodies=np.concatenate([[index.palm_body], index.hand_bodies[1:]]).astype(np.int64),
+            sites=index.fingertip_sites.astype(np.int64),
+            obj_body=self._obj,
+            obj_dof=self._obj_qvel.start,
+            mass=float(model.body_mass[self._obj]),
+            principal=np.array(model.body_inertia[self._obj]),
+            gravity=np.array(model.opt.gravity),
+            pyramidal=bool(model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL),
         )
-        self._data_views = (
+        self._sim = SimArrays(
             data.qpos,
             data.qvel,
             data.xpos,
@@ -279,6 +299,7 @@ class HOImitationEnv(gym.Env):
             data.warning.number,
             _NAN_WARNINGS,
         )
+        self._kernels: tuple[Callable[..., Any], Callable[..., int]] | None = None
         self._ctrl = data.ctrl
         self._xfrc_row = data.xfrc_applied[self._obj]
         self._warnings = data.warning.number
@@ -294,7 +315,7 @@ class HOImitationEnv(gym.Env):
     @reward_config.setter
     def reward_config(self, config: RewardConfig) -> None:
         self._reward_config = config
-        self._reward_params = pack_reward(config)
+        self._settings = self._settings._replace(reward=pack_reward(config))
 
     # ------------------------------------------------------------------ curriculum
 
@@ -312,11 +333,13 @@ class HOImitationEnv(gym.Env):
         curriculum = config.curriculum
         self.reward_config = curriculum.reward_config(config.reward, iteration)
         self._compensation_factor = curriculum.compensation_factor(iteration)
-        self._wrench_scale = self._compensation_factor * self._full_wrench_scale
+        self._action = self._action._replace(
+            wrench_scale=self._compensation_factor * self._full_wrench_scale
+        )
         termination = config.termination
         if training:
             termination = curriculum.termination_config(termination, iteration)
-        self._termination = pack_termination(termination)
+        self._settings = self._settings._replace(thresholds=pack_termination(termination))
         return self.reward_config
 
     @property
@@ -389,13 +412,41 @@ class HOImitationEnv(gym.Env):
                 f"the new reference has {reference.num_frames} frames, fewer than the "
                 f"{self._ref.num_frames} of the one it extends"
             )
+        self._follow(reference)
+
+    def _follow(self, reference: Reference) -> None:
+        """Makes `reference` the one the kernels read, and resolves the kernels for its arrays'
+        types."""
         self._ref = reference
+        apply_action = entry_point(
+            kernels.apply_action,
+            np.zeros(self.action_space.shape),
+            reference,
+            0,
+            self._action,
+            self._ctrl,
+            self._xfrc_row,
+            self._out.wrench,
+        )
+        post_step = entry_point(
+            kernels.post_step,
+            self._out,
+            self._sim,
+            self._contacts(),
+            self._model_arrays,
+            reference,
+            self._settings,
+            self._workspace,
+            0,
+            kernels.ALL_STAGES,
+        )
+        self._kernels = apply_action, post_step
 
     @property
     def compensation_wrench(self) -> FloatArray:
         """The compensation force (N) and torque (N·m) of the last step, world frame, about the
         object's centre of mass (6,); zeros without compensation."""
-        return self._wrench.copy()
+        return self._out.wrench.copy()
 
     @property
     def residual_wrench(self) -> FloatArray:
@@ -403,21 +454,23 @@ class HOImitationEnv(gym.Env):
         object's centre of mass (6,): the part of the object's required wrench the contact
         model does not explain (the compensation itself with `ContactModel.NONE`; zeros without
         compensation, where no physics reward is computed)."""
-        return self._residual.copy()
+        return self._out.residual.copy()
 
     @property
     def contact_wrench(self) -> FloatArray:
         """The simulated contacts' total force (N) and torque (N·m) on the object at the last
         substep (hand and table), world frame, about the centre of mass (6,)."""
-        return self._contact_totals[:6].copy()
+        return self._out.contact_totals[:6].copy()
 
     def _begin(self, ref: Reference, k: int, s: int) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Puts hand and object on frame `s` of `ref` and observes."""
-        self._ref = ref
+        if ref is not self._ref or self._kernels is None:
+            self._follow(ref)
+        out = self._out
         self._sequence, self._t, self._done = k, s, False
-        self._wrench[:] = 0.0
-        self._residual[:] = 0.0
-        self._contact_totals[:] = 0.0
+        out.wrench[:] = 0.0
+        out.residual[:] = 0.0
+        out.contact_totals[:] = 0.0
         model, data, index = self.scene.model, self.scene.data, self.scene.index
         # mj_resetData's effect on everything stepping reads, without clearing its whole arena
         mujoco.mj_setState(model, data, self._reset_state, _RESET_STATE)
@@ -432,43 +485,21 @@ class HOImitationEnv(gym.Env):
             self._push_out.push_out(data, index.finger_qpos)
         data.ctrl[:26] = data.qpos[:26]
         body = self._obj
-        self._velocity_state[:3], self._velocity_state[3:] = kernels.object_com_velocity(
+        out.velocity_state[:3], out.velocity_state[3:] = kernels.object_com_velocity(
             data.qvel[self._obj_qvel], data.xmat[body], data.xpos[body], data.xipos[body]
         )
+        settings = self._settings
         kernels.observe(
-            self._obs,
-            data.qpos,
-            data.qvel,
-            data.xpos,
-            data.xmat,
-            data.site_xpos,
-            self._bodies,
-            self._sites,
-            body,
-            data.qvel[self._obj_qvel],
-            ref.hand_qpos,
-            ref.root_pos,
-            ref.root_rot,
-            ref.points,
-            ref.obj_pos,
-            ref.obj_rot,
-            s,
-            self.config.future_frames,
-            self.config.observation_bound,
-        )
-        return self._obs.copy(), {"sequence": k, "frame": s}
+            out.obs, self._sim, self._model_arrays, self._ref, s, settings.future,
+            settings.bound,
+        )  # fmt: skip
+        return out.obs.copy(), {"sequence": k, "frame": s}
 
-    def _post_step(self, stages: int = kernels.ALL_STAGES) -> int:
-        """Runs `kernels.post_step` on the current state against reference frame `_t`."""
+    def _contacts(self) -> ContactArrays:
+        """The current contacts as the kernels read them."""
         data = self.scene.data
         contact = data.contact
-        ref = self._ref
-        columns, lower, points, multipliers = self._solver.workspace(0)
-        return kernels.post_step(
-            self._obs,
-            self._record,
-            self._velocity_state,
-            *self._data_views,
+        return ContactArrays(
             contact.geom,
             contact.frame,
             contact.pos,
@@ -477,34 +508,19 @@ class HOImitationEnv(gym.Env):
             contact.dim,
             contact.friction,
             data.efc_force,
-            *self._model_views,
-            ref.hand_qpos,
-            ref.hand_qvel,
-            ref.root_pos,
-            ref.root_rot,
-            ref.points,
-            ref.body_quat,
-            ref.obj_pos,
-            ref.obj_quat,
-            ref.obj_rot,
-            ref.obj_vel,
-            ref.obj_omega,
+        )
+
+    def _post_step(self, stages: int = kernels.ALL_STAGES) -> int:
+        """Runs `kernels.post_step` on the current state against reference frame `_t`."""
+        return self._kernels[1](
+            self._out,
+            self._sim,
+            self._contacts(),
+            self._model_arrays,
+            self._ref,
+            self._settings,
+            self._workspace,
             self._t,
-            self.config.future_frames,
-            self.config.observation_bound,
-            self.config.policy_frequency,
-            self._physics_mode,
-            self._wrench,
-            self._residual,
-            self._contact_totals,
-            self._qp_params,
-            columns,
-            lower,
-            points,
-            self._qp_wrench,
-            multipliers,
-            self._reward_params,
-            self._termination,
             stages,
         )
 
@@ -512,14 +528,15 @@ class HOImitationEnv(gym.Env):
         """Solves the dual that the compiled solver gave up on with DAQP and rewrites the
         residual and the reward terms of the record (rare: a degenerate active set). If DAQP
         fails too, the record keeps the kernel's answer: the required wrench is unexplained."""
-        record = self._record
-        per_contact = int(self._qp_params[POINTS_PER_CONTACT])
+        out, settings = self._out, self._settings
+        record = out.record
+        per_contact = int(settings.qp[POINTS_PER_CONTACT])
         rows = int(record[kernels.NUM_CONTACTS]) * per_contact * NUM_EDGES
-        solved = self._solver.solve_assembled(self._qp_wrench, rows, self._qp_params)
+        solved = self._solver.solve_assembled(out.qp_wrench, rows, settings.qp)
         if solved is None:
             return
         residual = solved[4]
-        self._residual[:] = residual
+        out.residual[:] = residual
         f_res, t_res = float(np.linalg.norm(residual[:3])), float(np.linalg.norm(residual[3:]))
         score = f_res + self._reward_config.w_torque * t_res
         record[kernels.RESIDUAL_FORCE] = f_res
@@ -527,8 +544,8 @@ class HOImitationEnv(gym.Env):
         record[kernels.RESIDUAL_SCORE] = score
         record[kernels.QP_CODE] = kernels.QP_OPTIMAL
         errors = record[: kernels.NUM_ERRORS]
-        r_phys = physics_value(score, self._reward_params)
-        reward_values(errors, r_phys, self._reward_params, record, kernels.TERMS_AT)
+        r_phys = physics_value(score, settings.reward)
+        reward_values(errors, r_phys, settings.reward, record, kernels.TERMS_AT)
 
     def _profiled_post_step(self) -> int:
         """`_post_step` with its stages timed into `profile`: before every step's real call
@@ -539,13 +556,13 @@ class HOImitationEnv(gym.Env):
         assert profile is not None
         stages = self._profile_turn % kernels.ALL_STAGES + 1
         self._profile_turn += 1
-        saved = self._velocity_state.copy()
+        saved = self._out.velocity_state.copy()
         tic = time.perf_counter()
         self._post_step(stages)
         key = f"stages_{stages}"
         profile[key] = profile.get(key, 0.0) + time.perf_counter() - tic
         profile[key + "_calls"] = profile.get(key + "_calls", 0.0) + 1.0
-        self._velocity_state[:] = saved
+        self._out.velocity_state[:] = saved
         tic = time.perf_counter()
         code = self._post_step()
         profile["post_step"] = profile.get("post_step", 0.0) + time.perf_counter() - tic
@@ -568,26 +585,14 @@ class HOImitationEnv(gym.Env):
         """
         if self._done:
             raise ConfigError("step() called on a finished episode; call reset() first")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        a = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)  # the kernel reads C order
         if a.shape != self.action_space.shape:
             raise ConfigError(
                 f"action has shape {a.shape}; the action space is {self.action_space.shape}"
             )
         model, data, ref = self.scene.model, self.scene.data, self._ref
-        kernels.apply_action(
-            a,
-            ref.hand_qpos,
-            ref.hand_qvel,
-            ref.grip_direction,
-            self._t,
-            self._target_offset,
-            self._lead,
-            self.config.action.grip,
-            self._pd_scale,
-            self._wrench_scale,
-            self._ctrl,
-            self._xfrc_row,
-            self._wrench,
+        self._kernels[0](
+            a, self._ref, self._t, self._action, self._ctrl, self._xfrc_row, self._out.wrench
         )
         profile = self.profile
         if profile is not None:
@@ -599,8 +604,10 @@ class HOImitationEnv(gym.Env):
         self._t = t = self._t + 1
         code = self._post_step() if profile is None else self._profiled_post_step()
         while code == kernels.STEP_GROW:
-            per_contact = int(self._qp_params[POINTS_PER_CONTACT])
-            self._solver.workspace(int(data.ncon) * per_contact * NUM_EDGES)
+            per_contact = int(self._settings.qp[POINTS_PER_CONTACT])
+            self._workspace = QpWorkspace(
+                *self._solver.workspace(int(data.ncon) * per_contact * NUM_EDGES)
+            )
             code = self._post_step()
         info: dict[str, Any] = {"sequence": self._sequence, "frame": t}
         if code in (kernels.STEP_NAN, kernels.STEP_WARNING):
@@ -612,10 +619,10 @@ class HOImitationEnv(gym.Env):
             info.update(
                 sim_failure=failure, termination=failure, sim_failures=dict(self.sim_failures)
             )
-            return self._obs.copy(), 0.0, True, False, info
+            return self._out.obs.copy(), 0.0, True, False, info
         if code == kernels.STEP_DAQP:
             self._finish_with_daqp()
-        record = self._record.tolist()
+        record = self._out.record.tolist()
         info.update(zip(kernels.RECORD_NAMES, record, strict=True))
         reason_index = int(info.pop("termination_code"))
         reason = TERMINATION_REASONS[reason_index] if reason_index >= 0 else None
@@ -630,7 +637,7 @@ class HOImitationEnv(gym.Env):
         truncated = reason is None and t >= ref.num_frames - 1
         info.update(sim_failure=None, termination=reason, sim_failures=dict(self.sim_failures))
         self._done = reason is not None or truncated
-        return self._obs.copy(), info["reward"], reason is not None, truncated, info
+        return self._out.obs.copy(), info["reward"], reason is not None, truncated, info
 
 
 __all__ = ["PROFILE_STAGES", "HOImitationEnv"]

@@ -4,8 +4,9 @@ Small-array numpy calls cost about a microsecond each, and Python code that runs
 the simulator finds its caches cold (measured: 3–4× its warm cost). So everything an env step
 does after `mj_step` (contacts, the residual QP, tracking errors, reward, termination,
 observation) is one compiled call, `post_step`; `apply_action` does the action before it. Both
-use numba with `cache=True` (compiled once per machine). The layouts are documented in
-`hoic.envs.observation`, `hoic.envs.reward` and `RECORD_NAMES` below.
+use numba with `cache=True` (compiled once per machine) and take their inputs as the named
+structures of `hoic.envs.kernel_inputs`. The layouts are documented in `hoic.envs.observation`,
+`hoic.envs.reward` and `RECORD_NAMES` below.
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ import math
 import numba
 import numpy as np
 
+from hoic.envs import kernel_inputs as inputs
+from hoic.envs import layout as L
 from hoic.envs.layout import ERROR_NAMES, NUM_ERRORS
+from hoic.envs.reference import Reference
 from hoic.envs.reward import REWARD_TERMS, W_TORQUE, physics_value, reward_values
 from hoic.envs.termination import first_exceeded
 from hoic.physics.contact_forces import (
@@ -118,26 +122,18 @@ def _in_root(
 @numba.njit(cache=True, nogil=True)
 def observe(
     out: np.ndarray,
-    qpos: np.ndarray,
-    qvel: np.ndarray,
-    xpos: np.ndarray,
-    xmat: np.ndarray,
-    site_xpos: np.ndarray,
-    bodies: np.ndarray,
-    sites: np.ndarray,
-    obj_body: int,
-    obj_qvel: np.ndarray,
-    ref_qpos: np.ndarray,
-    ref_root_pos: np.ndarray,
-    ref_root_rot: np.ndarray,
-    ref_points: np.ndarray,
-    ref_obj_pos: np.ndarray,
-    ref_obj_rot: np.ndarray,
+    sim: inputs.SimArrays,
+    model: inputs.ModelArrays,
+    ref: Reference,
     t: int,
     future: int,
     bound: float,
 ) -> None:  # pragma: no cover
-    """Writes the observation (see `hoic.envs.observation`) into `out` (float32)."""
+    """Writes the observation (see `hoic.envs.observation`) into `out` (float32) against
+    reference frame t."""
+    qpos, qvel, xpos, xmat, site_xpos = sim.qpos, sim.qvel, sim.xpos, sim.xmat, sim.site_xpos
+    bodies, sites, obj_body = model.bodies, model.sites, model.obj_body
+    obj_qvel = qvel[model.obj_dof : model.obj_dof + 6]
     palm = bodies[0]
     p = xpos[palm]
     rot = xmat[palm].reshape(3, 3)
@@ -184,21 +180,21 @@ def observe(
     _in_root(rot, wo, zero, buf, k + 3)
     k += 6
     # 8. future frames as differences to the current state, root frame
-    last = ref_qpos.shape[0] - 1
+    last = ref.hand_qpos.shape[0] - 1
     delta = np.empty((3, 3))
     for i in range(future):
         f = min(t + 1 + i, last)
         for j in range(NUM_FINGERS):
-            buf[k + j] = ref_qpos[f, 6 + j] - qpos[6 + j]
+            buf[k + j] = ref.hand_qpos[f, 6 + j] - qpos[6 + j]
         k += NUM_FINGERS
-        _in_root(rot, ref_root_pos[f], p, buf, k)
+        _in_root(rot, ref.root_pos[f], p, buf, k)
         k += 3
-        _rot6d_rel(rot, ref_root_rot[f], buf, k)
+        _rot6d_rel(rot, ref.root_rot[f], buf, k)
         k += 6
         for b in range(1, NUM_POINTS):
-            _in_root(rot, ref_points[f, b], pts[b], buf, k)
+            _in_root(rot, ref.points[f, b], pts[b], buf, k)
             k += 3
-        _in_root(rot, ref_obj_pos[f], po, buf, k)
+        _in_root(rot, ref.obj_pos[f], po, buf, k)
         k += 3
         # world rotation from the current to the future object pose, in root axes:
         # Rᵀ (R̃_o R_oᵀ) R
@@ -206,7 +202,7 @@ def observe(
             for c in range(3):
                 s = 0.0
                 for m in range(3):
-                    s += ref_obj_rot[f, r, m] * ro[c, m]
+                    s += ref.obj_rot[f, r, m] * ro[c, m]
                 delta[r, c] = s
         tmp = delta @ rot
         _rot6d_rel(rot, tmp, buf, k)
@@ -232,87 +228,69 @@ def _quat_angle(a: np.ndarray, b: np.ndarray) -> float:  # pragma: no cover
 
 @numba.njit(cache=True, nogil=True)
 def tracking_errors(
-    out: np.ndarray,
-    qpos: np.ndarray,
-    qvel: np.ndarray,
-    xpos: np.ndarray,
-    xquat: np.ndarray,
-    xmat: np.ndarray,
-    site_xpos: np.ndarray,
-    bodies: np.ndarray,
-    sites: np.ndarray,
-    obj_body: int,
-    obj_qvel: np.ndarray,
-    ref_qpos: np.ndarray,
-    ref_qvel: np.ndarray,
-    ref_points: np.ndarray,
-    ref_body_quat: np.ndarray,
-    ref_obj_pos: np.ndarray,
-    ref_obj_quat: np.ndarray,
-    ref_obj_vel: np.ndarray,
-    ref_obj_omega: np.ndarray,
-    ref_root_pos: np.ndarray,
-    ref_root_rot: np.ndarray,
-    ref_obj_rot: np.ndarray,
-    f: int,
+    out: np.ndarray, sim: inputs.SimArrays, model: inputs.ModelArrays, ref: Reference, f: int
 ) -> None:  # pragma: no cover
     """Writes the errors against reference frame f (order: `ERROR_NAMES`) into `out` (11,)."""
+    qpos, qvel, xpos, xquat = sim.qpos[:26], sim.qvel[:26], sim.xpos, sim.xquat
+    xmat, site_xpos = sim.xmat, sim.site_xpos
+    bodies, sites, obj_body = model.bodies, model.sites, model.obj_body
+    obj_qvel = sim.qvel[model.obj_dof : model.obj_dof + 6]
     s = 0.0
     for j in range(NUM_FINGERS):
-        s += abs(qpos[6 + j] - ref_qpos[f, 6 + j])
-    out[0] = s / NUM_FINGERS
+        s += abs(qpos[6 + j] - ref.hand_qpos[f, 6 + j])
+    out[L.FINGER_ANGLE] = s / NUM_FINGERS
     s = 0.0
     for b in range(NUM_POINTS):
         x = xpos[bodies[b]] if b < NUM_BODIES else site_xpos[sites[b - NUM_BODIES]]
         d = 0.0
         for m in range(3):
-            e = x[m] - ref_points[f, b, m]
+            e = x[m] - ref.points[f, b, m]
             d += e * e
         d = math.sqrt(d)
         if b == 0:
-            out[2] = d
+            out[L.PALM_POSITION] = d
         s += d
-    out[1] = s / NUM_POINTS
+    out[L.HAND_POINTS] = s / NUM_POINTS
     s = 0.0
     for b in range(NUM_BODIES):
-        a = _quat_angle(xquat[bodies[b]], ref_body_quat[f, b])
+        a = _quat_angle(xquat[bodies[b]], ref.body_quat[f, b])
         if b == 0:
-            out[4] = a
+            out[L.PALM_ROTATION] = a
         s += a
-    out[3] = s / NUM_BODIES
+    out[L.BODY_ROTATION] = s / NUM_BODIES
     s = 0.0
     n = qpos.shape[0]
     for j in range(n):
-        s += abs(qvel[j] - ref_qvel[f, j])
-    out[5] = s / n
+        s += abs(qvel[j] - ref.hand_qvel[f, j])
+    out[L.HAND_VELOCITY] = s / n
     po = xpos[obj_body]
     d = 0.0
     for m in range(3):
-        e = po[m] - ref_obj_pos[f, m]
+        e = po[m] - ref.obj_pos[f, m]
         d += e * e
-    out[6] = math.sqrt(d)
-    out[7] = _quat_angle(xquat[obj_body], ref_obj_quat[f])
+    out[L.OBJECT_POSITION] = math.sqrt(d)
+    out[L.OBJECT_ROTATION] = _quat_angle(xquat[obj_body], ref.obj_quat[f])
     ro = xmat[obj_body].reshape(3, 3)
     s = 0.0
     for r in range(3):
-        s += abs(obj_qvel[r] - ref_obj_vel[f, r])
+        s += abs(obj_qvel[r] - ref.obj_vel[f, r])
         w = ro[r, 0] * obj_qvel[3] + ro[r, 1] * obj_qvel[4] + ro[r, 2] * obj_qvel[5]
-        s += abs(w - ref_obj_omega[f, r])
-    out[8] = s / 6.0
+        s += abs(w - ref.obj_omega[f, r])
+    out[L.OBJECT_VELOCITY] = s / 6.0
     # the object in the palm frame: R_pᵀ (p_o − p_p) and R_pᵀ R_o, simulated and reference
     rp = xmat[bodies[0]].reshape(3, 3)
     pp = xpos[bodies[0]]
-    rr = ref_root_rot[f]
-    ro_ref = ref_obj_rot[f]
+    rr = ref.root_rot[f]
+    ro_ref = ref.obj_rot[f]
     d = 0.0
     trace = 0.0
     for r in range(3):
-        sim = 0.0
-        ref = 0.0
+        in_sim = 0.0
+        in_ref = 0.0
         for m in range(3):
-            sim += rp[m, r] * (po[m] - pp[m])
-            ref += rr[m, r] * (ref_obj_pos[f, m] - ref_root_pos[f, m])
-        d += (sim - ref) * (sim - ref)
+            in_sim += rp[m, r] * (po[m] - pp[m])
+            in_ref += rr[m, r] * (ref.obj_pos[f, m] - ref.root_pos[f, m])
+        d += (in_sim - in_ref) * (in_sim - in_ref)
         for c in range(3):  # trace of (R_pᵀ R_o)ᵀ (R̃_pᵀ R̃_o)
             a = 0.0
             b = 0.0
@@ -320,8 +298,8 @@ def tracking_errors(
                 a += rp[m, r] * ro[m, c]
                 b += rr[m, r] * ro_ref[m, c]
             trace += a * b
-    out[9] = math.sqrt(d)
-    out[10] = math.acos(min(1.0, max(-1.0, 0.5 * (trace - 1.0))))
+    out[L.OBJECT_IN_HAND_POSITION] = math.sqrt(d)
+    out[L.OBJECT_IN_HAND_ROTATION] = math.acos(min(1.0, max(-1.0, 0.5 * (trace - 1.0))))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -385,33 +363,28 @@ def target_wrench(
 @numba.njit(cache=True, nogil=True)
 def apply_action(
     action: np.ndarray,
-    ref_qpos: np.ndarray,
-    ref_qvel: np.ndarray,
-    ref_grip: np.ndarray,
+    ref: Reference,
     t: int,
-    target_offset: int,
-    lead: np.ndarray,
-    grip: float,
-    pd_scale: np.ndarray,
-    wrench_scale: np.ndarray,
+    settings: inputs.ActionSettings,
     ctrl: np.ndarray,
     xfrc_row: np.ndarray,
     wrench: np.ndarray,
 ) -> None:  # pragma: no cover
-    """Writes the PD targets into ``ctrl[:26]``: reference frame f = t + `target_offset` (the
-    last frame at most) plus `lead` · its velocity plus `grip` · its grip direction (fingers)
-    plus the clipped residuals; and, when the action has 32 entries, the compensation wrench
-    into `wrench` and `xfrc_row` (the object's row of ``data.xfrc_applied``)."""
+    """Writes the PD targets into ``ctrl[:26]``: reference frame f = t + ``target_offset`` (the
+    last frame at most) plus ``lead`` · its velocity plus ``grip`` · its grip direction
+    (fingers) plus the clipped residuals; and, when the action has 32 entries, the compensation
+    wrench into `wrench` and `xfrc_row` (the object's row of ``data.xfrc_applied``)."""
+    pd_scale, lead, grip = settings.pd_scale, settings.lead, settings.grip
     n = pd_scale.shape[0]
-    f = min(t + target_offset, ref_qpos.shape[0] - 1)
+    f = min(t + settings.target_offset, ref.hand_qpos.shape[0] - 1)
     for j in range(n):
         residual = pd_scale[j] * min(max(action[j], -1.0), 1.0)
-        ctrl[j] = ref_qpos[f, j] + lead[j] * ref_qvel[f, j] + residual
+        ctrl[j] = ref.hand_qpos[f, j] + lead[j] * ref.hand_qvel[f, j] + residual
         if j >= 6:
-            ctrl[j] += grip * ref_grip[f, j - 6]
+            ctrl[j] += grip * ref.grip_direction[f, j - 6]
     if action.shape[0] > n:
         for j in range(6):
-            value = wrench_scale[j] * min(max(action[n + j], -1.0), 1.0)
+            value = settings.wrench_scale[j] * min(max(action[n + j], -1.0), 1.0)
             wrench[j] = value
             xfrc_row[j] = value
 
@@ -439,78 +412,24 @@ def _norm3(v: np.ndarray, at: int) -> float:  # pragma: no cover
 
 @numba.njit(cache=True, nogil=True)
 def post_step(
-    obs: np.ndarray,
-    record: np.ndarray,
-    velocity_state: np.ndarray,
-    qpos: np.ndarray,
-    qvel: np.ndarray,
-    xpos: np.ndarray,
-    xquat: np.ndarray,
-    xmat: np.ndarray,
-    xipos: np.ndarray,
-    ximat: np.ndarray,
-    site_xpos: np.ndarray,
-    cvel: np.ndarray,
-    subtree_com: np.ndarray,
-    warnings: np.ndarray,
-    nan_warnings: np.ndarray,
-    con_geom: np.ndarray,
-    con_frame: np.ndarray,
-    con_pos: np.ndarray,
-    con_dist: np.ndarray,
-    con_efc_address: np.ndarray,
-    con_dim: np.ndarray,
-    con_friction: np.ndarray,
-    efc_force: np.ndarray,
-    roles: np.ndarray,
-    geom_bodyid: np.ndarray,
-    body_rootid: np.ndarray,
-    bodies: np.ndarray,
-    sites: np.ndarray,
-    obj_body: int,
-    obj_dof: int,
-    mass: float,
-    principal: np.ndarray,
-    gravity: np.ndarray,
-    pyramidal: bool,
-    ref_qpos: np.ndarray,
-    ref_qvel: np.ndarray,
-    ref_root_pos: np.ndarray,
-    ref_root_rot: np.ndarray,
-    ref_points: np.ndarray,
-    ref_body_quat: np.ndarray,
-    ref_obj_pos: np.ndarray,
-    ref_obj_quat: np.ndarray,
-    ref_obj_rot: np.ndarray,
-    ref_obj_vel: np.ndarray,
-    ref_obj_omega: np.ndarray,
+    out: inputs.StepBuffers,
+    sim: inputs.SimArrays,
+    contacts: inputs.ContactArrays,
+    model: inputs.ModelArrays,
+    ref: Reference,
+    settings: inputs.StepSettings,
+    workspace: inputs.QpWorkspace,
     t: int,
-    future: int,
-    bound: float,
-    fps: float,
-    physics_mode: int,
-    wrench: np.ndarray,
-    residual: np.ndarray,
-    contact_totals: np.ndarray,
-    qp_params: np.ndarray,
-    columns: np.ndarray,
-    lower: np.ndarray,
-    points: np.ndarray,
-    qp_wrench: np.ndarray,
-    multipliers: np.ndarray,
-    reward_params: np.ndarray,
-    thresholds: np.ndarray,
     stages: int,
 ) -> int:  # pragma: no cover
     """Everything an env step does after the simulator, against reference frame t.
 
     Expects MuJoCo's state after `mj_step` and `mj_kinematics` (contacts and ``cvel`` of the last
-    substep, poses of the new state). Writes `obs` (float32, `hoic.envs.observation`) and
-    `record` (`RECORD_NAMES`), `residual` (the residual force and torque about the centre of
-    mass, world frame, (6,)) and `contact_totals` (the simulated contact forces on the object,
-    `hoic.physics.contact_forces.TOTALS_SIZE`), and moves `velocity_state` (the object's
-    centre-of-mass velocity and world angular velocity at the previous step, (6,)) on to this
-    step.
+    substep, poses of the new state). Writes ``out.obs`` (float32, `hoic.envs.observation`),
+    ``out.record`` (`RECORD_NAMES`), ``out.residual`` (the residual force and torque about the
+    centre of mass, world frame, (6,)) and ``out.contact_totals`` (the simulated contact forces
+    on the object, `hoic.physics.contact_forces.TOTALS_SIZE`), and moves
+    ``out.velocity_state`` on to this step.
 
     Args:
         stages: Run stages 1..stages only (`ALL_STAGES` in the env; fewer to time them).
@@ -518,9 +437,13 @@ def post_step(
     Returns:
         One of the ``STEP_*`` codes.
     """
+    record, residual, totals = out.record, out.residual, out.contact_totals
+    velocity_state, physics_mode, qp = out.velocity_state, settings.physics_mode, settings.qp
+    qpos, qvel, warnings = sim.qpos, sim.qvel, sim.warnings
+    obj_body, obj_dof = model.obj_body, model.obj_dof
     for i in range(warnings.shape[0]):
         if warnings[i] > 0:
-            for w in nan_warnings:
+            for w in sim.nan_warnings:
                 if warnings[w] > 0:
                     return STEP_NAN
             return STEP_WARNING
@@ -529,34 +452,34 @@ def post_step(
     # 1. contacts of the last substep
     solves = physics_mode in (PHYSICS_QP, PHYSICS_GROUNDED)
     pos, normal, t1, t2, dist, _, _, v_rel, w_rel = read_contacts(
-        con_geom,
-        con_frame,
-        con_pos,
-        con_dist,
-        roles,
-        geom_bodyid,
-        body_rootid,
-        cvel,
-        subtree_com,
+        contacts.geom,
+        contacts.frame,
+        contacts.pos,
+        contacts.dist,
+        model.roles,
+        model.geom_bodyid,
+        model.body_rootid,
+        sim.cvel,
+        sim.subtree_com,
         solves,  # E_rel needs the relative velocities
     )
     count = dist.shape[0]
-    if solves and count * int(qp_params[POINTS_PER_CONTACT]) * NUM_EDGES > lower.shape[0]:
+    if solves and count * int(qp[POINTS_PER_CONTACT]) * NUM_EDGES > workspace.lower.shape[0]:
         return STEP_GROW
     hand_normal = np.empty(count)
     object_contact_forces(
-        con_geom,
-        con_frame,
-        con_pos,
-        con_efc_address,
-        con_dim,
-        con_friction,
-        efc_force,
-        roles,
-        pyramidal,
-        xipos[obj_body],
+        contacts.geom,
+        contacts.frame,
+        contacts.pos,
+        contacts.efc_address,
+        contacts.dim,
+        contacts.friction,
+        contacts.efc_force,
+        model.roles,
+        model.pyramidal,
+        sim.xipos[obj_body],
         hand_normal,
-        contact_totals,
+        totals,
     )
     record[NUM_CONTACTS] = count
     if stages < 2:
@@ -564,35 +487,39 @@ def post_step(
     # 2. the residual wrench of the motion's required wrench (paper Eq. 12-16)
     result = STEP_OK
     vel, omega = object_com_velocity(
-        qvel[obj_dof : obj_dof + 6], xmat[obj_body], xpos[obj_body], xipos[obj_body]
+        qvel[obj_dof : obj_dof + 6], sim.xmat[obj_body], sim.xpos[obj_body], sim.xipos[obj_body]
     )
-    acc = (vel - velocity_state[:3]) * fps
-    alpha = (omega - velocity_state[3:]) * fps
+    acc = (vel - velocity_state[:3]) * settings.fps
+    alpha = (omega - velocity_state[3:]) * settings.fps
     mean_omega = 0.5 * (omega + velocity_state[3:])
     velocity_state[:3] = vel
     velocity_state[3:] = omega
     residual[:] = 0.0
     outcome = QP_NO_MODEL
-    force, torque = target_wrench(mass, principal, ximat[obj_body], acc, mean_omega, alpha, gravity)
-    record[COMP_SHARE] = _norm3(wrench, 0) / (mass * _norm3(gravity, 0))
-    record[CONTACT_SUPPORT] = contact_support(contact_totals, force)
+    mass, gravity = model.mass, model.gravity
+    force, torque = target_wrench(
+        mass, model.principal, sim.ximat[obj_body], acc, mean_omega, alpha, gravity
+    )
+    record[COMP_SHARE] = _norm3(out.wrench, 0) / (mass * _norm3(gravity, 0))
+    record[CONTACT_SUPPORT] = contact_support(totals, force)
     if physics_mode != PHYSICS_OFF:
         if physics_mode == PHYSICS_COMPENSATION:
-            residual[:] = wrench
+            residual[:] = out.wrench
         else:
-            com = xipos[obj_body]
+            com = sim.xipos[obj_body]
+            ws = workspace
             if physics_mode == PHYSICS_GROUNDED:
                 for j in range(3):  # what the table supplies is real: explain the rest
-                    force[j] -= contact_totals[OTHER_FORCE + j]
-                    torque[j] -= contact_totals[OTHER_TORQUE + j]
+                    force[j] -= totals[OTHER_FORCE + j]
+                    torque[j] -= totals[OTHER_TORQUE + j]
                 num, code, _, _, _, _, _, solved = assemble_and_solve_grounded(
                     pos, normal, t1, t2, v_rel, w_rel, True, hand_normal, force, torque, com,
-                    qp_params, columns, lower, points, qp_wrench, multipliers, True,
+                    qp, ws.columns, ws.lower, ws.points, out.qp_wrench, ws.multipliers, True,
                 )  # fmt: skip
             else:
                 num, code, _, _, _, _, _, solved = assemble_and_solve(
                     pos, normal, t1, t2, v_rel, w_rel, True, force, torque, com,
-                    qp_params, columns, lower, points, qp_wrench, multipliers, True,
+                    qp, ws.columns, ws.lower, ws.points, out.qp_wrench, ws.multipliers, True,
                 )  # fmt: skip
             if num > 0 and code == EXIT_OK:
                 residual[:] = solved
@@ -606,7 +533,7 @@ def post_step(
                 else:
                     outcome = QP_NO_CONTACTS if num == 0 else QP_INVALID
     f_res, t_res = _norm3(residual, 0), _norm3(residual, 3)
-    score = f_res + reward_params[W_TORQUE] * t_res
+    score = f_res + settings.reward[W_TORQUE] * t_res
     record[RESIDUAL_FORCE] = f_res
     record[RESIDUAL_TORQUE] = t_res
     record[RESIDUAL_SCORE] = score
@@ -615,56 +542,12 @@ def post_step(
         return result
     # 3. errors against frame t, reward, termination
     errors = record[0:NUM_ERRORS]
-    tracking_errors(
-        errors,
-        qpos[:26],
-        qvel[:26],
-        xpos,
-        xquat,
-        xmat,
-        site_xpos,
-        bodies,
-        sites,
-        obj_body,
-        qvel[obj_dof : obj_dof + 6],
-        ref_qpos,
-        ref_qvel,
-        ref_points,
-        ref_body_quat,
-        ref_obj_pos,
-        ref_obj_quat,
-        ref_obj_vel,
-        ref_obj_omega,
-        ref_root_pos,
-        ref_root_rot,
-        ref_obj_rot,
-        t,
-    )
-    r_phys = 1.0 if physics_mode == PHYSICS_OFF else physics_value(score, reward_params)
-    reward_values(errors, r_phys, reward_params, record, TERMS_AT)
-    record[TERMINATION_CODE] = first_exceeded(errors, thresholds)
+    tracking_errors(errors, sim, model, ref, t)
+    r_phys = 1.0 if physics_mode == PHYSICS_OFF else physics_value(score, settings.reward)
+    reward_values(errors, r_phys, settings.reward, record, TERMS_AT)
+    record[TERMINATION_CODE] = first_exceeded(errors, settings.thresholds)
     if stages < 4:
         return result
     # 4. observation
-    observe(
-        obs,
-        qpos,
-        qvel,
-        xpos,
-        xmat,
-        site_xpos,
-        bodies,
-        sites,
-        obj_body,
-        qvel[obj_dof : obj_dof + 6],
-        ref_qpos,
-        ref_root_pos,
-        ref_root_rot,
-        ref_points,
-        ref_obj_pos,
-        ref_obj_rot,
-        t,
-        future,
-        bound,
-    )
+    observe(out.obs, sim, model, ref, t, settings.future, settings.bound)
     return result

@@ -9,8 +9,7 @@ angular velocity in its body frame, so `obj_qvel` converts deliberately.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
 import numpy as np
@@ -34,9 +33,10 @@ _RAW = ("root_pos", "root_quat", "joints", "obj_pos", "obj_quat")
 """The input's pose fields of one frame, as `ReferenceBuilder.append` takes them."""
 
 
-@dataclass(frozen=True)
-class Reference:
+class Reference(NamedTuple):
     """Per-frame reference arrays of one sequence (T frames), all world frame.
+
+    A NamedTuple, so that the env's compiled kernels (`hoic.envs.kernels`) read it by field.
 
     Attributes:
         fps: Frame rate (Hz).
@@ -377,4 +377,4 @@ def build_reference(
     builder = ReferenceBuilder(scene, sequence.fps, capacity=num)
     for t in range(num):
         builder.append(*(pose[t] for pose in poses))
-    return replace(builder.reference(), bridged=marks)
+    return builder.reference()._replace(bridged=marks)

@@ -14,7 +14,7 @@ Definitions, units and where they differ from the HOIC paper: docs/evaluate.md. 
 
 Every frame counts, `valid` or not; `SequenceEvaluation.summary_over` gives the metrics over a
 subset of the frames (the valid or the lost ones). `sequence_metrics` always returns every key
-of `METRIC_KEYS`, NaN where a metric does not apply (no ground truth, no camera, no rendering).
+of `SEQUENCE_METRICS`, NaN where a metric does not apply (no ground truth, no camera, no rendering).
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ from hoic.data.sequence import (
     Sequence,
 )
 from hoic.errors import SequenceError
+from hoic.evaluate.metric_records import SEQUENCE_METRICS
 from hoic.physics.audit import AuditConfig, MotionAudit, audit_sequence
 from hoic.rotations import quat_angle
 from hoic.scene import Scene, build_scene
@@ -50,20 +51,6 @@ IntArray = NDArray[np.int64]
 NUM_HAND_POINTS = len(C.HAND_BODIES) + len(C.FINGERTIP_SITES)
 """The 21 hand points: `constants.HAND_BODIES` origins, then `constants.FINGERTIP_SITES`."""
 _FIRST_TIP = len(C.HAND_BODIES)
-
-METRIC_KEYS: tuple[str, ...] = (
-    "ape_px",
-    "obj_iou",
-    "phys_ratio",
-    "penetration_mm",
-    "hand_accel",
-    "object_accel",
-    "tip_err_mm",
-    "mpjpe_mm",
-    "obj_pos_err_mm",
-    "obj_rot_err_deg",
-)
-"""The keys of `sequence_metrics`, in table order."""
 
 
 @dataclass(frozen=True)
@@ -134,7 +121,7 @@ class SequenceEvaluation:
 
     Attributes:
         frames: Per-frame values, for plots.
-        summary: Sequence-level values keyed by `METRIC_KEYS` (NaN where they do not apply).
+        summary: Sequence-level values keyed by `SEQUENCE_METRICS` (NaN where they do not apply).
     """
 
     frames: FrameMetrics
@@ -147,7 +134,7 @@ class SequenceEvaluation:
 
     def summary_over(self, frames: NDArray[np.bool_]) -> dict[str, float]:
         """The summary over some frames (e.g. ``sequence.valid_mask``), keyed by
-        `METRIC_KEYS`: each per-frame metric averaged as `summary` averages it over all
+        `SEQUENCE_METRICS`: each per-frame metric averaged as `summary` averages it over all
         frames. The accelerations are a sequence's (second differences across the chosen
         frames' neighbours) and are NaN here.
 
@@ -158,7 +145,7 @@ class SequenceEvaluation:
 
 
 def _frame_summary(f: FrameMetrics, mask: NDArray[np.bool_]) -> dict[str, float]:
-    """The per-frame metrics averaged over the `mask` frames (`METRIC_KEYS` order; the
+    """The per-frame metrics averaged over the `mask` frames (`SEQUENCE_METRICS` order; the
     accelerations, a whole sequence's, NaN)."""
     summary = {
         "ape_px": _ape_mean(f.ape_px[mask], f.ape_tips[mask]),
@@ -172,7 +159,7 @@ def _frame_summary(f: FrameMetrics, mask: NDArray[np.bool_]) -> dict[str, float]
         "obj_pos_err_mm": _finite_mean(f.obj_pos_err_mm[mask]),
         "obj_rot_err_deg": _finite_mean(f.obj_rot_err_deg[mask]),
     }
-    return {key: summary[key] for key in METRIC_KEYS}
+    return {key: summary[key] for key in SEQUENCE_METRICS}
 
 
 def _poses(sequence: Sequence) -> dict[str, FloatArray]:
@@ -598,7 +585,7 @@ def _evaluate(
 def sequence_metrics(
     sequence: Sequence, ground_truth: Sequence | None = None, config: MetricsConfig | None = None
 ) -> dict[str, float]:
-    """The summary of `evaluate_sequence`: every key of `METRIC_KEYS`, NaN where a metric does
+    """The summary of `evaluate_sequence`: every key of `SEQUENCE_METRICS`, NaN where a metric does
     not apply (no ground truth; no camera for ``ape_px`` and ``obj_iou``; ``obj_iou`` when
     `MetricsConfig.render_iou` is off). `SequenceEvaluation.ape_tips` holds the number of
     fingertips the APE compared."""

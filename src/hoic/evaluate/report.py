@@ -4,9 +4,9 @@ JSON, and per-frame curves of the methods over time.
 The columns are the methods `hoic evaluate` compares, always in the order of `COLUMNS`: the
 tracker's ``input``, the ``smoothing`` baseline (`hoic.evaluate.baselines`), ``pd_only`` (PD
 tracking of the input in the simulator, without a policy) and ``hoic``; a table holds any subset.
-The rows are the metrics of `METRICS`, in that order; the optional ones appear only when a column
-reports them. A missing or non-finite value is written as "—" (Markdown), an empty cell (CSV) or
-``null`` (JSON).
+The rows are the metrics of `hoic.evaluate.metric_records.METRICS`, in that order; the optional
+ones (the refinement's own) appear only when a column reports them. A missing or non-finite
+value is written as "—" (Markdown), an empty cell (CSV) or ``null`` (JSON).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hoic.errors import ConfigError
+from hoic.evaluate.metric_records import METRICS, Metric, is_metric
 from hoic.io_utils import atomic_path, json_safe, write_json_atomic, write_text_atomic
 
 COLUMNS: tuple[str, ...] = ("input", "smoothing", "pd_only", "hoic")
@@ -32,53 +33,6 @@ MISSING = "—"
 """How Markdown shows a missing value."""
 
 _COLOURS: dict[str, str] = {"input": "C0", "smoothing": "C1", "pd_only": "C2", "hoic": "C3"}
-
-
-@dataclass(frozen=True)
-class Metric:
-    """One row of the table.
-
-    Attributes:
-        key: The JSON and CSV key.
-        label: The Markdown row label, without the unit.
-        unit: Unit of the value ("" when it has none).
-        higher_is_better: Direction of improvement (↑ when true, ↓ otherwise).
-        decimals: Digits after the point in Markdown.
-        optional: Whether the row appears only when a column reports it.
-    """
-
-    key: str
-    label: str
-    unit: str
-    higher_is_better: bool
-    decimals: int
-    optional: bool = False
-
-    @property
-    def heading(self) -> str:
-        """The Markdown row label: name, unit and direction, e.g. ``"APE (px) ↓"``."""
-        unit = f" ({self.unit})" if self.unit else ""
-        return f"{self.label}{unit} {'↑' if self.higher_is_better else '↓'}"
-
-
-METRICS: tuple[Metric, ...] = (
-    Metric("ape_px", "APE", "px", False, 2),
-    Metric("obj_iou", "Object IoU", "0–1", True, 3),
-    Metric("phys_ratio", "Phys. ratio", "%", True, 1),
-    Metric("penetration_mm", "Penetration", "mm", False, 2),
-    Metric("hand_accel", "Hand acceleration", "m/s²", False, 2),
-    Metric("object_accel", "Object acceleration", "m/s²", False, 2),
-    Metric("tip_err_mm", "Fingertip error", "mm", False, 2),
-    Metric("mpjpe_mm", "MPJPE", "mm", False, 2),
-    Metric("obj_pos_err_mm", "Object position error", "mm", False, 2),
-    Metric("obj_rot_err_deg", "Object rotation error", "deg", False, 2),
-    Metric("comp_share", "Compensation share", "‖f_c‖/(m‖g‖)", False, 3, optional=True),
-    Metric("contact_support", "Contact support", "0–1", True, 3, optional=True),
-)
-"""The rows, in order: the HOIC paper's metrics, the errors against ground truth, then the
-compensation metrics of design.md (optional)."""
-
-_BY_KEY: dict[str, Metric] = {metric.key: metric for metric in METRICS}
 
 
 @dataclass(frozen=True)
@@ -119,10 +73,10 @@ class MetricTable:
                     f"report column = {column!r} is unknown; use one of {', '.join(order)}"
                 )
             for key, value in metrics.items():
-                if key not in _BY_KEY:
+                if not is_metric(key):
                     raise ConfigError(
                         f"report metric = {key!r} (column {column!r}) is unknown; use one of "
-                        f"{', '.join(_BY_KEY)}"
+                        f"{', '.join(m.key for m in METRICS)}"
                     )
                 if value is not None and not _is_real(value):
                     raise ConfigError(

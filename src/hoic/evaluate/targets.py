@@ -13,13 +13,15 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from hoic.evaluate.metric_records import metric as metric_record
+
 
 @dataclass(frozen=True)
 class TargetCheck:
     """One target and whether the refinement meets it.
 
     Attributes:
-        metric: The metric key (`hoic.evaluate.report.METRICS`).
+        metric: The metric key (`hoic.evaluate.metric_records.METRICS`).
         rule: The target, readable (e.g. ``≤ 0.8 × input``).
         value: The refinement's value (NaN when missing).
         bound: The value it is compared with (NaN when missing).
@@ -37,9 +39,11 @@ class TargetCheck:
 class Target:
     """A bound on one metric: ``value <op> max/min(absolute, relative × input + offset)``.
 
+    A metric where higher is better (`hoic.evaluate.metric_records`) gets a lower bound
+    (``≥``), the others an upper bound (``≤``).
+
     Attributes:
         metric: The metric key.
-        higher_is_better: True for a lower bound (``≥``), False for an upper bound (``≤``).
         absolute: A fixed bound, or None.
         relative: A multiple of the input's value, or None.
         strict_relative: Whether the relative bound is strict (``<``/``>``).
@@ -47,11 +51,18 @@ class Target:
     """
 
     metric: str
-    higher_is_better: bool
     absolute: float | None = None
     relative: float | None = None
     strict_relative: bool = False
     offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        metric_record(self.metric)  # a known metric
+
+    @property
+    def higher_is_better(self) -> bool:
+        """Whether the bound is a lower one (the metric's direction)."""
+        return metric_record(self.metric).higher_is_better
 
     def rule(self) -> str:
         """The target in words, e.g. ``≤ 1 and < input``."""
@@ -90,17 +101,17 @@ class Target:
 
 
 TARGETS: tuple[Target, ...] = (
-    Target("tip_err_mm", higher_is_better=False, relative=1.0),
-    Target("obj_pos_err_mm", higher_is_better=False, relative=1.0),
-    Target("obj_iou", higher_is_better=True, relative=1.0, offset=-0.02),
-    Target("ape_px", higher_is_better=False, relative=1.1),
-    Target("resets_per_min", higher_is_better=False, absolute=2.0),
-    Target("phys_ratio", higher_is_better=True, absolute=95.0),
-    Target("penetration_mm", higher_is_better=False, absolute=0.5),
-    Target("contact_support", higher_is_better=True, absolute=0.9),
-    Target("comp_share", higher_is_better=False, absolute=0.05),
-    Target("hand_accel", higher_is_better=False, relative=0.8),
-    Target("object_accel", higher_is_better=False, relative=0.8),
+    Target("tip_err_mm", relative=1.0),
+    Target("obj_pos_err_mm", relative=1.0),
+    Target("obj_iou", relative=1.0, offset=-0.02),
+    Target("ape_px", relative=1.1),
+    Target("resets_per_min", absolute=2.0),
+    Target("phys_ratio", absolute=95.0),
+    Target("penetration_mm", absolute=0.5),
+    Target("contact_support", absolute=0.9),
+    Target("comp_share", absolute=0.05),
+    Target("hand_accel", relative=0.8),
+    Target("object_accel", relative=0.8),
 )
 """The targets of a refinement on a test sequence against its kinematic input: as accurate as
 the input, at most 2 resets a minute, and physical."""

@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from hoic.config_io import with_overrides
 from hoic.errors import ConfigError
-from hoic.evaluate.metrics import METRIC_KEYS
+from hoic.evaluate.metric_records import COMPENSATION_METRICS, PAPER_METRICS, SEQUENCE_METRICS
 from hoic.io_utils import atomic_path, write_json_atomic, write_text_atomic
 from hoic.train import TrainConfig
 
@@ -54,20 +54,12 @@ Progress = list[dict[str, float]]
 Columns = dict[str, dict[str, float]]
 """Evaluation results: method (``input``, ``hoic``, ...) → metric key → value (NaN: missing)."""
 
-REPORTED = (*METRIC_KEYS, "comp_share", "contact_support")
-"""Every metric of an evaluation (keys of `hoic.evaluate.report.METRICS`)."""
+REPORTED = (*SEQUENCE_METRICS, *COMPENSATION_METRICS)
+"""Every metric of an evaluation (keys of `hoic.evaluate.metric_records.METRICS`)."""
 
-PAPER_METRICS = (
-    "ape_px",
-    "obj_iou",
-    "phys_ratio",
-    "penetration_mm",
-    "hand_accel",
-    "object_accel",
-    "comp_share",
-    "contact_support",
-)
-"""The paper's Table 2 metrics and the compensation metrics of design.md."""
+ABLATION_METRICS = (*PAPER_METRICS, *COMPENSATION_METRICS)
+"""The rows of the ablations (Table 1, Fig. 5): the paper's Table 2 metrics and the compensation
+metrics of design.md."""
 
 CURVES = (
     ("reward", "mean step reward"),

@@ -46,6 +46,7 @@ from hoic.constants import BUILTIN_OBJECTS
 from hoic.envs import EnvConfig
 from hoic.envs.action import lead_gains, pd_scales
 from hoic.errors import ConfigError, SequenceError
+from hoic.evaluate.metric_records import Metric, metric
 from hoic.experiments.table2 import sequences_of, sha256_of
 from hoic.io_utils import write_json_atomic, write_text_atomic
 
@@ -139,14 +140,14 @@ MODES: dict[str, str] = {
 }
 """The oracles, by name."""
 
-METRICS: tuple[tuple[str, str, int], ...] = (
-    ("tip_err_mm", "fingertips (mm)", 2),
-    ("obj_pos_err_mm", "object pos. (mm)", 2),
-    ("obj_rot_err_deg", "object rot. (°)", 2),
-    ("resets_per_min", "resets / min", 1),
-    ("sim_us_per_step", "µs / substep", 1),
+SIMULATOR_COST = Metric("sim_us_per_step", "Simulator", "µs/substep", False, 1, per_sequence=False)
+"""The ceiling's own measure: the simulator's wall time per substep."""
+
+METRICS: tuple[Metric, ...] = (
+    *map(metric, ("tip_err_mm", "obj_pos_err_mm", "obj_rot_err_deg", "resets_per_min")),
+    SIMULATOR_COST,
 )
-"""The reported metrics: (key, heading, decimals)."""
+"""The reported metrics."""
 
 
 @dataclass(frozen=True)
@@ -415,16 +416,17 @@ def ceiling_markdown(payload: Mapping[str, Any]) -> str:
         "|---|---|",
         *(f"| `{name}` | {text} |" for name, text in payload["candidates"].items()),
     ]
-    head = "| candidate | mode | " + " | ".join(h for _, h, _ in METRICS) + " |"
+    head = "| candidate | mode | " + " | ".join(m.heading for m in METRICS) + " |"
     rule = "|---|---|" + "---:|" * len(METRICS)
     for name, entry in payload["objects"].items():
         lines += ["", f"## {name} ({len(entry['sequences'])} sequences)", "", head, rule]
         cells = " | ".join(
-            f"{entry['input'][k]:.{d}f}" if k in entry["input"] else "" for k, _, d in METRICS
+            f"{entry['input'][m.key]:.{m.decimals}f}" if m.key in entry["input"] else ""
+            for m in METRICS
         )
         lines.append(f"| input | tracker | {cells} |")
         for candidate in payload["candidates"]:
             for mode, metrics in entry[candidate].items():
-                cells = " | ".join(f"{metrics[k]:.{d}f}" for k, _, d in METRICS)
+                cells = " | ".join(f"{metrics[m.key]:.{m.decimals}f}" for m in METRICS)
                 lines.append(f"| `{candidate}` | {mode} | {cells} |")
     return "\n".join(lines) + "\n"

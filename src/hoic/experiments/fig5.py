@@ -21,7 +21,7 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
-from hoic.experiments.ablation import PAPER_METRICS, Ablation, Progress, Section, plot_curves
+from hoic.experiments.ablation import ABLATION_METRICS, Ablation, Progress, Section, plot_curves
 
 NORMALISED = "normalised_total_reward"
 """The column `normalised_total_reward` adds to the progress rows."""
@@ -82,7 +82,7 @@ ABLATION = Ablation(
         "always": {"compensation_decay": None},
         "decay": {},
     },
-    metrics=PAPER_METRICS,
+    metrics=ABLATION_METRICS,
     section=_figure_section,
 )
 """What ``hoic experiment fig5`` runs (`hoic.experiments.ablation.run_ablation`)."""

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoic.experiments.ablation import PAPER_METRICS, Ablation, Progress, Section
+from hoic.experiments.ablation import ABLATION_METRICS, Ablation, Progress, Section
 
 FUTURE_FRAMES = {"n1": 1, "n5": 5, "n10": 10}
 """N of each variant."""
@@ -64,7 +64,7 @@ ABLATION = Ablation(
         "policy refines with its own N; streaming needs a look-ahead of max(N, 2) frames."
     ),
     variants={name: {"env.future_frames": n} for name, n in FUTURE_FRAMES.items()},
-    metrics=PAPER_METRICS,
+    metrics=ABLATION_METRICS,
     section=_reward_section,
 )
 """What ``hoic experiment table1`` runs (`hoic.experiments.ablation.run_ablation`)."""

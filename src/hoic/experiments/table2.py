@@ -36,7 +36,7 @@ import numpy as np
 from hoic.constants import BUILTIN_OBJECTS
 from hoic.data.io import sequence_files
 from hoic.errors import ConfigError
-from hoic.evaluate.report import METRICS as REPORT_ROWS
+from hoic.evaluate.metric_records import COMPENSATION_METRICS, PAPER_METRICS, is_metric, metric
 from hoic.evaluate.report import MISSING
 from hoic.experiments.ablation import Columns, evaluate_jobs, mean_columns, read_cached
 from hoic.io_utils import write_json_atomic, write_text_atomic
@@ -47,18 +47,9 @@ from hoic.policy.bundled_policies import object_policy
 COLUMNS = ("input", "smoothing", "pd_only", "hoic", "paper")
 """The table's columns: the evaluated methods, then the paper's figures."""
 
-METRICS = (
-    "ape_px",
-    "obj_iou",
-    "phys_ratio",
-    "penetration_mm",
-    "hand_accel",
-    "object_accel",
-    "tip_err_mm",
-    "comp_share",
-    "contact_support",
-)
-"""The table's rows (keys of `hoic.evaluate.report.METRICS`)."""
+METRICS = (*PAPER_METRICS, "tip_err_mm", *COMPENSATION_METRICS)
+"""The table's rows (keys of `hoic.evaluate.metric_records.METRICS`): the paper's, the
+fingertip error against ground truth, and who carries the object."""
 
 PAPER_TABLE2: dict[str, dict[str, float]] = {
     "box": {
@@ -170,10 +161,6 @@ def _check_objects(objects: tuple[str, ...]) -> None:
             )
 
 
-def _lower_is_better(key: str) -> bool:
-    return not any(m.key == key and m.higher_is_better for m in REPORT_ROWS)
-
-
 def spread(per_sequence: Mapping[str, Columns]) -> dict[str, Any]:
     """The statistics of each column's values over the sequences (missing values ignored).
 
@@ -202,7 +189,8 @@ def spread(per_sequence: Mapping[str, Columns]) -> dict[str, Any]:
                 out["worst_sequence"][column][key] = None
                 continue
             values = np.array([v for _, v in named])
-            worst = int((np.argmax if _lower_is_better(key) else np.argmin)(values))
+            higher_is_better = is_metric(key) and metric(key).higher_is_better  # resets: no
+            worst = int((np.argmin if higher_is_better else np.argmax)(values))
             out["std"][column][key] = float(values.std(ddof=1)) if len(values) > 1 else 0.0
             out["worst"][column][key] = named[worst][1]
             out["worst_sequence"][column][key] = named[worst][0]
@@ -225,9 +213,7 @@ def _cell(entry: Mapping[str, Any], column: str, key: str, decimals: int) -> str
 def _object_table(entry: Mapping[str, Any]) -> str:
     columns = [c for c in COLUMNS if c in entry["columns"] or (c == "paper" and entry["paper"])]
     lines = ["| metric | " + " | ".join(columns) + " |", "|:---|" + "---:|" * len(columns)]
-    for row in REPORT_ROWS:
-        if row.key not in METRICS:
-            continue
+    for row in map(metric, METRICS):
         cells = [_cell(entry, column, row.key, row.decimals) for column in columns]
         if all(cell == MISSING for cell in cells):
             continue
