@@ -12,12 +12,15 @@ import pytest
 import trimesh
 
 from hoic.assets.catalog import format_object_table, list_objects, load_object
-from hoic.assets.decompose import entry_dir
-from hoic.assets.importer import import_mesh, load_imported
+from hoic.assets.decompose import entry_dir, mesh_hash
+from hoic.assets.importer import MeshRepair, import_mesh, load_imported
 from hoic.assets.meshes import banana_mesh
 from hoic.assets.objects import box_inertia
+from hoic.cli import main
+from hoic.config import DecompositionConfig
 from hoic.errors import AssetError
 from hoic.paths import imported_object_names, imported_objects_dir
+from synthetic_scans import make_scan
 
 SIZE = (0.04, 0.06, 0.08)
 """Edge lengths of the test box (m)."""
@@ -243,3 +246,138 @@ def test_unreadable_imported_object_says_how_to_fix_it(tmp_path: Path) -> None:
     with pytest.raises(AssetError, match=r"object.json is unreadable.*import the mesh again"):
         load_imported("crate")
     assert [info.name for info in list_objects()] == ["box", "bottle", "banana"]
+
+
+FAST = DecompositionConfig(
+    threshold=0.3, max_convex_hull=4, mcts_iterations=20, preprocess_resolution=30
+)
+"""A cheap decomposition for the scan tests: their subject is the repair, not the parts."""
+
+SCAN_SHAPES = {
+    "box": lambda: trimesh.creation.box(extents=SIZE).subdivide().subdivide(),
+    "cylinder": lambda: trimesh.creation.cylinder(radius=0.03, height=0.08, sections=24),
+    "capsule": lambda: trimesh.creation.capsule(height=0.06, radius=0.02, count=[12, 12]),
+}
+
+
+def _edge_uses(mesh: trimesh.Trimesh) -> np.ndarray:
+    return np.bincount(trimesh.grouping.unique_rows(mesh.edges_sorted)[1])
+
+
+@pytest.mark.parametrize("shape", list(SCAN_SHAPES))
+def test_a_scan_imports_without_its_stray_fragments(tmp_path: Path, shape: str) -> None:
+    scan = make_scan(SCAN_SHAPES[shape](), seed=3)
+    uses = _edge_uses(scan.mesh)
+    assert (uses > 2).sum() >= 6 and (uses == 1).any()  # fins, loose pieces, holes: refused before
+    source = _write(scan.mesh, tmp_path / f"{shape}_scan.ply")
+    result = import_mesh(source, "scan", mass=0.1, config=FAST)
+
+    assert result.repair == MeshRepair(
+        components=1 + scan.fragments,
+        dropped_components=scan.fragments,
+        dropped_faces=scan.fragment_faces,
+    )
+    record = json.loads((result.object_dir / "object.json").read_text())
+    assert record["dropped_fragments"] == {
+        "components": scan.fragments,
+        "faces": scan.fragment_faces,
+    }
+    # what is left is the noisy solid: its faces (the holes closed), volume and extents
+    repaired = trimesh.Trimesh(result.asset.visual_vertices, result.asset.visual_faces)
+    assert repaired.is_watertight and repaired.body_count == 1
+    assert len(repaired.faces) == len(scan.body.faces)
+    assert repaired.volume == pytest.approx(scan.body.volume, rel=1e-6)
+    np.testing.assert_allclose(result.asset.extents, scan.body.extents, atol=1e-9)
+    assert record["volume"] == pytest.approx(scan.body.volume, rel=1e-6)
+    assert load_object("scan").mass == 0.1
+
+
+def test_a_clean_mesh_is_not_changed_by_the_repair(tmp_path: Path) -> None:
+    mesh = banana_mesh(rings=16, ring_points=12)
+    result = import_mesh(_write(mesh, tmp_path / "fruit.ply"), "fruit", mass=0.1)
+    assert result.repair == MeshRepair(components=1)
+    record = json.loads((result.object_dir / "object.json").read_text())
+    assert "dropped_fragments" not in record
+    assert set(record) == {
+        "format", "name", "mass", "units", "scale", "source_file", "source_sha256",
+        "mesh_hash", "extents", "volume", "com", "inertia", "decomposition_key",
+        "decomposition_parameters", "part_count",
+    }  # fmt: skip
+    centred = mesh.vertices - mesh.bounds.mean(axis=0)
+    # the same vertices and faces in the same order: the same hash, so the same convex parts
+    np.testing.assert_array_equal(result.asset.visual_faces, mesh.faces)
+    np.testing.assert_allclose(result.asset.visual_vertices, centred, atol=1e-12)
+    assert record["mesh_hash"] == mesh_hash(result.asset.visual_vertices, mesh.faces)
+
+
+def test_a_small_closed_body_is_a_part_not_a_fragment(tmp_path: Path) -> None:
+    cap = trimesh.creation.box(extents=(0.01, 0.01, 0.01))  # 12 faces, 1.6 % of the body's
+    cap.apply_translation([0.0, 0.0, 0.045])
+    body = trimesh.creation.box(extents=SIZE).subdivide().subdivide().subdivide()  # 768 faces
+    source = _write(trimesh.util.concatenate([body, cap]), tmp_path / "capped.stl")
+    result = import_mesh(source, "capped", mass=0.2, config=FAST)
+    assert result.repair == MeshRepair(components=2)
+    assert len(result.asset.visual_faces) == 768 + 12
+    np.testing.assert_allclose(result.asset.extents, (0.04, 0.06, 0.09), atol=1e-9)
+
+
+def test_a_scan_with_a_hole_too_large_to_fill_is_refused(tmp_path: Path) -> None:
+    clean = SCAN_SHAPES["capsule"]()
+    # a vertex's whole fan removed from the solid: a hole of 6 or more edges, which trimesh's
+    # hole filling (triangles and quads) leaves open
+    fan = np.flatnonzero((clean.faces == 100).any(axis=1))
+    scan = make_scan(clean, seed=5, holes=0)
+    broken = trimesh.Trimesh(scan.mesh.vertices, np.delete(scan.mesh.faces, fan, axis=0))
+    source = _write(broken, tmp_path / "torn_scan.ply")
+    with pytest.raises(AssetError) as info:
+        import_mesh(source, "torn", mass=0.1, config=FAST)
+    message = str(info.value)
+    assert message.startswith("torn_scan.ply: the mesh is not watertight after repair: ")
+    assert f"{len(fan)} open boundary edges (holes) in its largest component" in message
+    dropped = f"{scan.fragments} stray fragments ({scan.fragment_faces} faces)"
+    assert f"the repair dropped {dropped} but cannot close the rest" in message
+    assert "Fix: close the mesh in a modelling tool" in message
+    assert imported_object_names() == []
+
+
+def test_a_large_open_piece_is_not_dropped_as_a_fragment(tmp_path: Path) -> None:
+    body = trimesh.creation.box(extents=SIZE).subdivide().subdivide()  # 192 faces
+    sheet = trimesh.creation.box(extents=(0.02, 0.02, 0.02)).subdivide()  # 48 faces, 25 %
+    sheet.update_faces(sheet.face_normals[:, 2] < 0.9)  # open at the top: 40 faces
+    sheet.remove_unreferenced_vertices()
+    sheet.apply_translation([0.0, 0.0, 0.06])
+    source = _write(trimesh.util.concatenate([body, sheet]), tmp_path / "handle.ply")
+    with pytest.raises(AssetError) as info:
+        import_mesh(source, "handle", mass=0.1, config=FAST)
+    message = str(info.value)
+    assert "not watertight after repair: 8 open boundary edges (holes)" in message
+    assert "in a component of 40 faces, too large for a stray fragment" in message
+    assert "5% of the largest component's 192" in message
+
+
+def test_scan_units_are_still_detected(tmp_path: Path) -> None:
+    scan = make_scan(SCAN_SHAPES["cylinder"](), seed=1)
+    in_mm = scan.mesh.copy()
+    in_mm.apply_scale(1000.0)
+    source = _write(in_mm, tmp_path / "scan_mm.ply")
+    with pytest.raises(AssetError, match=r"scan_mm.ply: its largest extent is .*--units mm"):
+        import_mesh(source, "scan", mass=0.1, config=FAST)
+    result = import_mesh(source, "scan", mass=0.1, units="mm", config=FAST)
+    assert result.repair.dropped_faces == scan.fragment_faces
+    np.testing.assert_allclose(result.asset.extents, scan.body.extents, atol=1e-9)
+    in_m = _write(scan.mesh, tmp_path / "scan_m.ply")
+    with pytest.raises(AssetError, match=r"--units m\b"):
+        import_mesh(in_m, "scan", mass=0.1, units="mm", config=FAST)
+
+
+def test_assets_import_says_what_the_repair_dropped(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scan = make_scan(SCAN_SHAPES["capsule"](), seed=2, fins=7, loose=0, patches=0)
+    source = _write(scan.mesh, tmp_path / "bottle_scan.ply")
+    args = ["assets", "import", str(source), "--name", "bottle_scan", "--mass", "0.05"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "imported 'bottle_scan'" in out
+    assert "repair: dropped 7 stray fragments (7 faces)" in out
+    assert f"kept {len(scan.body.faces):,} faces" in out

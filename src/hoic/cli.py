@@ -32,7 +32,7 @@ def _assets_hand(args: argparse.Namespace) -> None:
 
 
 def _assets_import(args: argparse.Namespace) -> None:
-    from hoic.assets.importer import import_mesh
+    from hoic.assets.importer import FRAGMENT_SHARE, import_mesh
 
     result = import_mesh(
         args.mesh,
@@ -50,6 +50,12 @@ def _assets_import(args: argparse.Namespace) -> None:
         f"imported {asset.name!r}: {extents_mm} mm, {asset.mass:g} kg, "
         f"{parts} convex part{'' if parts == 1 else 's'} ({cache}) -> {result.object_dir}"
     )
+    if result.repair.dropped_components:
+        print(
+            f"repair: dropped {result.repair.describe()}, open pieces under "
+            f"{FRAGMENT_SHARE:.0%} of the largest component's faces; kept "
+            f"{len(asset.visual_faces):,} faces"
+        )
 
 
 def _assets_list(args: argparse.Namespace) -> None:
@@ -117,6 +123,49 @@ def _data_plot(args: argparse.Namespace) -> None:
     print(f"wrote {path}")
 
 
+def _data_import(args: argparse.Namespace) -> None:
+    from hoic.data import save_sequence
+    from hoic.io_utils import write_json_atomic
+    from hoic.retarget.files import read_tracking
+    from hoic.retarget.importer import ImportConfig, import_tracking
+    from hoic.retarget.layouts import load_layout
+
+    check_suffix(args.out, ".npz")
+    check_output(args.out, [args.input], args.overwrite, lambda _: False)
+    config = ImportConfig(
+        units=args.units,
+        object_units=args.object_units,
+        hand_scale=args.hand_scale,
+        mirror=args.mirror,
+    )
+    tracking = read_tracking(args.input, args.quat_order)
+    result = import_tracking(tracking, load_layout(args.layout), args.object, config)
+    path = save_sequence(result.sequence, args.out)
+    report = result.report
+    fit = report["fit_residual_mm"]
+    print(
+        f"wrote {path}: {report['frames']} frames at {report['fps']:g} Hz from "
+        f"{report['frames_in']}, hand scale {report['hand_scale']:.3f} "
+        f"({report['hand_scale_from']}), fit residual {fit['mean']:.2f} mm mean, "
+        f"{fit['p95']:.2f} mm p95, {report['lost_frames']} lost frames"
+        + (", mirrored from a left hand" if report["mirrored"] else "")
+    )
+    if args.report is not None:
+        write_json_atomic(args.report, report)
+
+
+def _data_export(args: argparse.Namespace) -> None:
+    from hoic.data import load_sequence
+    from hoic.retarget.files import write_tracking
+    from hoic.retarget.importer import export_tracking
+    from hoic.retarget.layouts import load_layout
+
+    check_output(args.out, [args.input], args.overwrite, lambda _: False)
+    tracking = export_tracking(load_sequence(args.input), load_layout(args.layout), args.units)
+    path = write_tracking(args.out, tracking, args.quat_order)
+    print(f"wrote {path}: {tracking.num_frames} frames, {tracking.keypoints.shape[1]} keypoints")
+
+
 def _scene(args: argparse.Namespace) -> None:
     from hoic.render.offscreen import render_png
     from hoic.scene import build_scene
@@ -171,7 +220,13 @@ def _audit(args: argparse.Namespace) -> None:
 
 def _refine(args: argparse.Namespace) -> None:
     from hoic.data import is_refined_sequence, load_sequence, save_sequence
+    from hoic.errors import ConfigError
 
+    if args.pd_only and args.as_object is not None:
+        raise ConfigError(
+            f"--as-object {args.as_object}: PD tracking uses no policy and simulates any "
+            "object as it is; pass --as-object only with --policy"
+        )
     check_output(args.out, [args.input], args.overwrite, is_refined_sequence)
     # a bad input is reported before the slow imports
     sequence = load_sequence(args.input, max_frames=args.max_frames)
@@ -182,12 +237,15 @@ def _refine(args: argparse.Namespace) -> None:
     if args.pd_only:
         refined = pd_tracking(sequence, progress=True)
     else:
-        refined = refine_sequence(Policy.load(resolve_policy(args.policy)), sequence, progress=True)
+        policy = Policy.load(resolve_policy(args.policy))
+        refined = refine_sequence(policy, sequence, progress=True, as_object=args.as_object)
     path = save_sequence(refined.sequence, args.out)
-    bridged = refined.sequence.meta["refinement"]["bridged"]
+    record = refined.sequence.meta["refinement"]
+    bridged = record["bridged"]
     lost = f", {bridged} lost frames bridged" if bridged else ""
     resets = f"{refined.num_resets} resets to the input"
-    print(f"wrote {path} ({sequence.num_frames} frames, {resets}{lost})")
+    stand_in = f", with the policy of {record['as_object']!r}" if "as_object" in record else ""
+    print(f"wrote {path} ({sequence.num_frames} frames, {resets}{lost}{stand_in})")
 
 
 def _evaluate(args: argparse.Namespace) -> None:
@@ -333,6 +391,20 @@ def _experiment_ceiling(args: argparse.Namespace) -> None:
     print(f"wrote {args.out / 'ceiling.md'}, {args.out / 'results.json'}")
 
 
+def _experiment_keypoints(args: argparse.Namespace) -> None:
+    from hoic.experiments.keypoints import KeypointsConfig, run_keypoints
+
+    config = KeypointsConfig(
+        objects=tuple(args.objects.split(",")),
+        refine=not args.no_refine,
+        frames=args.frames,
+        workers=args.workers,
+    )
+    run_keypoints(config, args.out, data=args.data)
+    print((args.out / "keypoints.md").read_text(encoding="utf-8"))
+    print(f"wrote {args.out / 'keypoints.md'}, {args.out / 'results.json'}")
+
+
 def _add_generation_options(parser: argparse.ArgumentParser) -> None:
     """The options shared by `data synth` and `data benchmark`."""
     parser.add_argument("--seed", type=int, default=0, help="seed of the run")
@@ -436,6 +508,40 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     plot.add_argument("file", type=Path, help="sequence .npz file")
     plot.add_argument("--out", required=True, type=Path, help="output .png file")
+    layouts = "mediapipe21, openpose21, mano21, openxr26, tips6, or a layout .json"
+    imported = add(
+        data_commands,
+        "import",
+        _data_import,
+        "fit hoic's hand to a tracker's keypoints and object poses (.npz, .json, .csv)",
+    )
+    imported.add_argument("input", type=Path, help="tracker file (see docs/retarget.md)")
+    imported.add_argument("--layout", required=True, help=f"keypoint layout: {layouts}")
+    imported.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
+    imported.add_argument("--out", required=True, type=Path, help="output sequence .npz")
+    imported.add_argument("--units", default="m", choices=("m", "cm", "mm"))
+    imported.add_argument(
+        "--object-units", choices=("m", "cm", "mm"), help="the object poses' (default --units)"
+    )
+    imported.add_argument(
+        "--quat-order", choices=("wxyz", "xyzw"), help="order of object_quat (.npz, .json)"
+    )
+    imported.add_argument("--hand-scale", type=positive_float, help="default: from bone lengths")
+    imported.add_argument("--mirror", action="store_true", help="mirror a left hand into a right")
+    imported.add_argument("--report", type=Path, help="write the fit report as JSON here")
+    imported.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    exported = add(
+        data_commands,
+        "export",
+        _data_export,
+        "write a sequence's hand as keypoints of a layout and its object poses",
+    )
+    exported.add_argument("input", type=Path, help="sequence .npz file (e.g. a refinement)")
+    exported.add_argument("--layout", required=True, help=f"keypoint layout: {layouts}")
+    exported.add_argument("--out", required=True, type=Path, help="output .npz, .json or .csv")
+    exported.add_argument("--units", default="m", choices=("m", "cm", "mm"))
+    exported.add_argument("--quat-order", default="wxyz", choices=("wxyz", "xyzw"))
+    exported.add_argument("--overwrite", action="store_true", help="replace an existing --out")
 
     scene = add(commands, "scene", _scene, "render the scene of an object offscreen to a PNG")
     scene.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
@@ -466,6 +572,12 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     refine.add_argument("--input", required=True, type=Path, help="kinematic .npz sequence")
     refine.add_argument("--out", required=True, type=Path, help="output .npz (hoic.sequence/1)")
+    refine.add_argument(
+        "--as-object",
+        metavar="NAME",
+        help="refine a sequence of another object (e.g. an imported scan of the box) with the "
+        "policy of NAME, the policy's object (e.g. box); its own geometry is simulated",
+    )
     refine.add_argument(
         "--overwrite",
         action="store_true",
@@ -654,6 +766,25 @@ def _build_parser() -> argparse.ArgumentParser:
     ceiling.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
     ceiling.add_argument(
         "--out", type=Path, default=Path("runs/ceiling"), help="output folder (runs/ceiling)"
+    )
+
+    keypoints = add(
+        experiment_commands,
+        "keypoints",
+        _experiment_keypoints,
+        "import the ground truth's keypoints in each layout and noise level; refine one",
+    )
+    keypoints.add_argument(
+        "--data", type=Path, help="benchmark or sequence folder (default: the bundled test set)"
+    )
+    keypoints.add_argument(
+        "--objects", default=",".join(BUILTIN_OBJECTS), help="comma-separated objects"
+    )
+    keypoints.add_argument("--frames", type=positive_int, help="only the first FRAMES frames")
+    keypoints.add_argument("--no-refine", action="store_true", help="skip the refined Table 2")
+    keypoints.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
+    keypoints.add_argument(
+        "--out", type=Path, default=Path("runs/keypoints"), help="output folder (runs/keypoints)"
     )
 
     demo = add(

@@ -106,6 +106,34 @@ HAND_BODIES: tuple[str, ...] = (PALM_BODY, *FINGER_BODIES)
 HAND_GEOMS: tuple[str, ...] = PALM_GEOMS + FINGER_BODIES
 FINGERTIP_SITES: tuple[str, ...] = tuple(f"{f}_tip" for f in FINGERS)
 
+_JOINT_POINTS: dict[str, tuple[str, ...]] = {
+    **{finger: ("mcp", "pip", "dip") for finger in FINGERS[:4]},
+    "thumb": ("cmc", "mcp", "ip"),
+}
+HAND_POINTS: tuple[str, ...] = (
+    "wrist",
+    "palm_centre",
+    *(f"{finger}_metacarpal" for finger in FINGERS[:4]),
+    *(f"{f}_{p}" for f in FINGERS for p in (*_JOINT_POINTS[f], "tip")),
+)
+"""The 26 named points of the hand that keypoint layouts map onto (`hoic.retarget.layouts`):
+the wrist and the palm's centre, the four fingers' metacarpal bases (their carpometacarpal
+joints), then per finger its three joint centres (MCP, PIP, DIP; the thumb's CMC, MCP, IP) and
+its tip. Each is a site of the hand (`HAND_POINT_SITES`); the joint centres are the origins of
+the phalanx bodies, the palm points are placed in `hoic.assets.hand_geometry.PALM_POINTS_MM`."""
+
+HAND_POINT_SITES: dict[str, str] = {
+    point: point if point.endswith("_tip") else f"point_{point}" for point in HAND_POINTS
+}
+"""The site of each hand point: the fingertip sites, ``point_<name>`` for the others."""
+
+POINT_BODIES: dict[str, str] = {
+    f"{finger}_{point}": f"{finger}_{segment}"
+    for finger in FINGERS
+    for point, segment in zip(_JOINT_POINTS[finger], SEGMENTS, strict=True)
+}
+"""The phalanx body whose origin is each joint-centre point."""
+
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_free"
 OBJECT_VISUAL_GEOM = "object_visual"

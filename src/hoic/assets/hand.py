@@ -27,6 +27,7 @@ from hoic.assets.hand_geometry import (
     FINGER_GEOMETRY,
     PALM_BOX_CENTRES,
     PALM_BOX_HALF_SIZE,
+    PALM_POINTS_MM,
 )
 from hoic.config import ContactConfig, HandConfig, PDGains
 from hoic.errors import ConfigError
@@ -34,6 +35,9 @@ from hoic.rotations import quat_to_matrix, zxy_angles_from_quat
 
 MM = 1e-3
 """Metres per millimetre: the geometry tables are in mm."""
+
+POINT_GROUP = 4
+"""The site group of the hand points (hidden in renders, whose default shows groups 0–2)."""
 
 HAND_COLLISION_BIT = 1
 OBJECT_COLLISION_BIT = 2
@@ -176,6 +180,21 @@ def _add_finger(
     parent.add_site(name=f"{finger}_tip", pos=tip, size=[0.003, 0.0, 0.0])
 
 
+def _add_point_sites(spec: mujoco.MjSpec, config: HandConfig) -> None:
+    """Adds the hand points' sites (`constants.HAND_POINT_SITES`, the tips excepted): on the
+    palm at `PALM_POINTS_MM`, at the phalanx origins for the joint centres. Group 4, which
+    renders do not show."""
+    unit = MM * config.scale
+    for point, site in C.HAND_POINT_SITES.items():
+        if point.endswith("_tip"):
+            continue
+        if point in PALM_POINTS_MM:
+            body, pos = C.PALM_BODY, [p * unit for p in PALM_POINTS_MM[point]]
+        else:
+            body, pos = C.POINT_BODIES[point], [0.0, 0.0, 0.0]
+        spec.body(body).add_site(name=site, pos=pos, size=[0.002, 0.0, 0.0], group=POINT_GROUP)
+
+
 def self_collision_pairs() -> list[tuple[str, str]]:
     """Returns the hand geom pairs that collide with each other (frictionless).
 
@@ -200,6 +219,7 @@ def add_hand(spec: mujoco.MjSpec, config: HandConfig) -> None:
     masses = _segment_masses(config.finger_mass * config.scale**3)
     for finger in C.FINGERS:
         _add_finger(palm, finger, config, masses)
+    _add_point_sites(spec, config)
     for joint in C.HAND_DOFS:
         if joint in C.ROOT_SLIDES:
             gains = config.slide_gains

@@ -96,6 +96,35 @@ PALM_BOX_CENTRES: tuple[Vec3, ...] = (
 """Centres of the palm boxes (mm). Four boxes instead of one, so that a flat object touching the
 palm registers several contacts, not one."""
 
+WRIST_MM: Vec3 = (-10.0, -15.0, 5.0)
+"""The wrist (the radiocarpal joint's centre), palm frame (mm): midway across the finger bases
+(x), about 85 mm proximal of the middle finger's MCP, a typical adult wrist-to-knuckle
+length for this hand's 107 mm middle finger (y), mid-thickness of the palm (z)."""
+
+METACARPAL_FRACTION = 0.25
+"""Where a finger's metacarpal base (its carpometacarpal joint) sits on the line from the
+wrist to its MCP joint."""
+
+
+def _lerp(a: Vec3, b: Vec3, t: float) -> Vec3:
+    return (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2]))
+
+
+PALM_POINTS_MM: dict[str, Vec3] = {
+    "wrist": WRIST_MM,
+    "palm_centre": _lerp(WRIST_MM, FINGER_GEOMETRY["middle"].base_pos, 0.5),
+    **{
+        f"{finger}_metacarpal": _lerp(
+            WRIST_MM, FINGER_GEOMETRY[finger].base_pos, METACARPAL_FRACTION
+        )
+        for finger in ("index", "middle", "ring", "little")
+    },
+}
+"""The hand points on the palm (`hoic.constants.HAND_POINTS`), palm frame (mm). Keypoint
+layouts name them: MediaPipe's and OpenPose's wrist, OpenXR's palm and metacarpal joints. The
+palm centre is midway from the wrist to the middle finger's MCP, as OpenXR defines its palm
+joint."""
+
 AUTHORS_ZERO_POSE_TIPS_MM: dict[str, Vec3] = {
     "index": (-52.1, 158.0, 5.4),
     "middle": (-11.0, 176.7, 9.3),

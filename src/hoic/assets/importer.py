@@ -50,8 +50,38 @@ Thinner solids are below what the contacts resolve (MuJoCo fails on the convex p
 MAX_FACES = 200_000
 """Default face limit of an import: CoACD's decomposition grows with the faces (a 2 M-face mesh
 takes minutes and gigabytes)."""
+FRAGMENT_SHARE = 0.05
+"""An open connected component with fewer faces than this share of the largest component's is a
+stray fragment, dropped by the repair (-); a larger open one is part of the object."""
 
 _NAME_PATTERN = re.compile(r"[a-z0-9_]{1,64}")
+
+
+@dataclass(frozen=True)
+class MeshRepair:
+    """What `repair_mesh` dropped: the stray fragments of a scan.
+
+    Attributes:
+        components: Connected components of the cleaned mesh (faces joined across edges that
+            exactly two faces share).
+        dropped_components: Stray fragments dropped: open components with fewer faces than
+            `FRAGMENT_SHARE` of the largest component's.
+        dropped_faces: Faces of the dropped fragments.
+    """
+
+    components: int = 1
+    dropped_components: int = 0
+    dropped_faces: int = 0
+
+    def describe(self) -> str:
+        """The drop in words, e.g. ``"7 stray fragments (7 faces)"``; empty when none."""
+        if not self.dropped_components:
+            return ""
+        plural = "" if self.dropped_components == 1 else "s"
+        faces = "" if self.dropped_faces == 1 else "s"
+        return (
+            f"{self.dropped_components} stray fragment{plural} ({self.dropped_faces:,} face{faces})"
+        )
 
 
 @dataclass(frozen=True)
@@ -62,11 +92,13 @@ class ImportResult:
         asset: The imported object.
         cache_hit: Whether its convex decomposition came from the cache.
         object_dir: Folder the object was saved to.
+        repair: The stray fragments the repair dropped (none for a clean mesh).
     """
 
     asset: ObjectAsset
     cache_hit: bool
     object_dir: Path
+    repair: MeshRepair = dataclasses.field(default_factory=MeshRepair)
 
 
 def import_mesh(
@@ -81,8 +113,10 @@ def import_mesh(
     """Imports a mesh file as an object, replacing an imported object of the same name.
 
     The mesh is converted to metres (``units``, then ``scale``), repaired (merged vertices, no
-    degenerate or duplicate faces, small holes closed, consistent outward winding), centred on its
-    bounding box and decomposed into convex parts (cached).
+    degenerate or duplicate faces, stray fragments dropped, small holes closed, consistent outward
+    winding: `repair_mesh`), centred on its bounding box and decomposed into convex parts
+    (cached). The stray fragments a scan loses are reported in the result (``repair``) and the
+    record (``dropped_fragments``, absent when none were dropped).
 
     Args:
         path: OBJ, STL or PLY file; a file with several meshes is merged into one.
@@ -98,7 +132,8 @@ def import_mesh(
 
     Raises:
         AssetError: If an argument is invalid, the file cannot be read, the mesh has an
-            implausible size or thickness, too many faces, or is not watertight after repair.
+            implausible size or thickness, too many faces, or is not watertight after repair
+            (a component too large to be a stray fragment is open, the largest one above all).
     """
     _check_name(name)
     mass = _check_positive("mass", mass, "kg", "give the object's mass in kilograms, e.g. 0.05")
@@ -120,8 +155,10 @@ def import_mesh(
         )
     mesh.apply_scale(UNITS[units] * scale)
     _check_size(mesh, source, units)
-    repair_mesh(mesh)
-    _check_watertight(mesh, source)
+    repair = repair_mesh(mesh)
+    if repair.dropped_components:
+        _check_size(mesh, source, units)  # the object without its fragments
+    _check_watertight(mesh, source, repair)
     mesh.apply_translation(-mesh.bounds.mean(axis=0))
 
     decomposition = decompose(mesh.vertices, mesh.faces, config)
@@ -144,6 +181,14 @@ def import_mesh(
         "decomposition_parameters": dataclasses.asdict(config),
         "part_count": len(decomposition.parts),
     }
+    if repair.dropped_components:
+        record["dropped_fragments"] = {
+            "components": repair.dropped_components,
+            "faces": repair.dropped_faces,
+        }
+        logger.info(
+            "%s: dropped %s, kept %d faces", source.name, repair.describe(), len(mesh.faces)
+        )
     object_dir = _save_object(name, record, mesh)
     logger.info(
         "imported %s from %s: %d convex parts (cache %s)",
@@ -152,7 +197,9 @@ def import_mesh(
         len(decomposition.parts),
         "hit" if decomposition.cache_hit else "miss",
     )
-    return ImportResult(asset=asset, cache_hit=decomposition.cache_hit, object_dir=object_dir)
+    return ImportResult(
+        asset=asset, cache_hit=decomposition.cache_hit, object_dir=object_dir, repair=repair
+    )
 
 
 def read_record(name: str) -> dict[str, Any]:
@@ -204,19 +251,69 @@ def load_imported(name: str, config: DecompositionConfig | None = None) -> Objec
     return mesh_asset(name, mesh, mass, decomposition.parts, source=source)
 
 
-def repair_mesh(mesh: trimesh.Trimesh) -> None:
+def repair_mesh(mesh: trimesh.Trimesh) -> MeshRepair:
     """Repairs a mesh in place with trimesh.
 
     Merges coincident vertices, removes degenerate and duplicate faces and unused vertices,
-    makes the winding consistent and outward, and closes triangle and quad holes.
+    drops stray fragments, makes the winding consistent and outward, and closes triangle and
+    quad holes.
+
+    Stray fragments are what a scanner leaves beside the object: loose triangles, fins hanging
+    off the surface, torn patches. The mesh is split into connected components, faces joined
+    across the edges that exactly two faces share (so a fin that shares edges with the surface
+    is a component of its own). A component is dropped when it is open (an edge not shared by
+    two of its faces) and has fewer faces than `FRAGMENT_SHARE` of the largest component's.
+    Closed components are kept whatever their size (a separate solid is a part, e.g. a cap);
+    open ones at or above the share are kept for the hole filling to close (or, still open, for
+    the import to refuse). A mesh without fragments is left exactly as the clean-up makes it.
+
+    Returns:
+        The components found and the fragments dropped.
     """
     mesh.merge_vertices(merge_tex=True, merge_norm=True)
     mesh.update_faces(mesh.nondegenerate_faces())
     mesh.update_faces(mesh.unique_faces())
     mesh.remove_unreferenced_vertices()
+    labels, sizes, open_edges = _components(mesh)
+    fragment = (open_edges > 0) & (sizes < FRAGMENT_SHARE * sizes.max(initial=0))
+    repair = MeshRepair(
+        components=len(sizes),
+        dropped_components=int(fragment.sum()),
+        dropped_faces=int(sizes[fragment].sum()),
+    )
+    if repair.dropped_components:
+        mesh.update_faces(~fragment[labels])
+        mesh.remove_unreferenced_vertices()
     trimesh.repair.fix_winding(mesh)
     trimesh.repair.fill_holes(mesh)
     trimesh.repair.fix_inversion(mesh, multibody=True)
+    return repair
+
+
+def _components(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Splits a mesh into connected components across the edges that exactly two faces share.
+
+    Returns:
+        labels: Each face's component; shape (F,), int.
+        sizes: Each component's faces; shape (C,), int.
+        open_edges: Each component's edges not shared by exactly two of its own faces (open
+            or non-manifold); shape (C,), int.
+    """
+    count = len(mesh.faces)
+    if count == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    labels = np.asarray(
+        trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=count),
+        dtype=np.int64,
+    )
+    sizes = np.bincount(labels)
+    edge_labels = labels[mesh.edges_face]
+    keyed = np.column_stack([edge_labels, mesh.edges_sorted])
+    _, first, inverse = np.unique(keyed, axis=0, return_index=True, return_inverse=True)
+    uses = np.bincount(inverse.reshape(-1))
+    open_edges = np.bincount(edge_labels[first[uses != 2]], minlength=len(sizes))
+    return labels, sizes, open_edges
 
 
 def _check_name(name: object) -> None:
@@ -311,14 +408,16 @@ def _check_size(mesh: trimesh.Trimesh, path: Path, units: str) -> None:
         )
 
 
-def _check_watertight(mesh: trimesh.Trimesh, path: Path) -> None:
-    """Rejects a mesh that does not bound a solid after repair, saying which check failed."""
+def _check_watertight(mesh: trimesh.Trimesh, path: Path, repair: MeshRepair) -> None:
+    """Rejects a mesh that does not bound a solid after repair, saying which check failed and,
+    for a mesh of several components, which of them is open."""
     counts = np.bincount(trimesh.grouping.unique_rows(mesh.edges_sorted)[1])
     open_edges = int((counts == 1).sum())
     shared_edges = int((counts > 2).sum())
     problems = []
     if open_edges:
-        problems.append(f"{open_edges} open boundary edges (holes)")
+        where = _open_component(mesh, repair)
+        problems.append(f"{open_edges} open boundary edges (holes){where}")
     if shared_edges:
         problems.append(f"{shared_edges} edges shared by more than two faces")
     if not problems and not mesh.is_winding_consistent:
@@ -326,6 +425,8 @@ def _check_watertight(mesh: trimesh.Trimesh, path: Path) -> None:
     if not problems and not mesh.volume > 0:
         problems.append(f"a non-positive enclosed volume ({mesh.volume:.3g} m³)")
     if problems:
+        if repair.dropped_components:
+            problems.append(f"the repair dropped {repair.describe()} but cannot close the rest")
         raise AssetError(
             f"{path.name}: the mesh is not watertight after repair: {'; '.join(problems)}. "
             "Fix: close the mesh in a modelling tool (e.g. MeshLab's 'Close Holes' or Blender's "
@@ -338,6 +439,22 @@ def _check_watertight(mesh: trimesh.Trimesh, path: Path) -> None:
             path.name,
             mesh.body_count,
         )
+
+
+def _open_component(mesh: trimesh.Trimesh, repair: MeshRepair) -> str:
+    """Where a repaired mesh that had several components is open, e.g. ``" in its largest
+    component (2,000 faces)"``; empty for a mesh that was one component."""
+    _, sizes, open_edges = _components(mesh)
+    if repair.components < 2 or not open_edges.any():
+        return ""
+    largest = int(np.argmax(sizes))
+    if open_edges[largest]:
+        return f" in its largest component ({sizes[largest]:,} faces)"
+    faces = int(sizes[open_edges > 0].max())
+    return (
+        f" in a component of {faces:,} faces, too large for a stray fragment (at least "
+        f"{FRAGMENT_SHARE:.0%} of the largest component's {sizes[largest]:,})"
+    )
 
 
 def _save_object(name: str, record: dict[str, Any], mesh: trimesh.Trimesh) -> Path:

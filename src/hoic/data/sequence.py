@@ -49,9 +49,10 @@ EXTRA_WIDTHS: dict[str, int | None] = {
     "reset": None,
     "bridged": None,
     "servo_targets": NUM_HAND_DOFS,
+    "fit_residual": None,
 }
 """Per-frame fields beyond the poses, of refined outputs and of simulated ground truth: (T, width),
-or (T,) where the width is ``None``.
+or (T,) where the width is ``None`` (counts, except the `SCALAR_EXTRAS`).
 
 Forces are in N and torques in N·m, world frame, about the object's centre of mass;
 ``contact_force``/``contact_torque`` are what the simulated contacts (hand and table) exert on the
@@ -65,7 +66,12 @@ truth only) are the hand's actuator targets in `hoic.constants.HAND_DOFS` order 
 m, root hinges and finger joints in rad) during the simulator step that ended at the frame: with
 the generator's servo gains (``meta["settings"]["model"]``) they are what moved the hand. A
 tracker's output keeps them as ``gt_servo_targets``, evaluation-only like every ``gt_*`` field.
+``fit_residual`` (imported keypoints only, `hoic.retarget`) is the mean distance (m) of the
+fitted hand's keypoints from the tracker's, 0 on frames that could not be fitted (lost).
 """
+
+SCALAR_EXTRAS: tuple[str, ...] = ("fit_residual",)
+"""The (T,) extras that are real numbers rather than counts."""
 
 SERVO_TARGETS = "servo_targets"
 """The ground truth's servo targets: a field of a simulated sequence, ``gt_servo_targets`` in a

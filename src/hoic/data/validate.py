@@ -25,6 +25,7 @@ from hoic.data.sequence import (
     GT_PREFIX,
     POSE_FIELDS,
     POSE_WIDTHS,
+    SCALAR_EXTRAS,
     SERVO_TARGETS,
     Sequence,
 )
@@ -464,7 +465,7 @@ def _extra(name: str, value: Any, num_frames: int, key: str | None = None) -> ND
     """Returns a checked per-frame field of `EXTRA_WIDTHS`, stored under `key` (default `name`)."""
     width = EXTRA_WIDTHS[name]
     key = key or name
-    if width is not None:
+    if width is not None or name in SCALAR_EXTRAS:
         return _per_frame(key, value, num_frames, width, _FLOAT_KINDS, "floating-point")
     counts = _per_frame(key, value, num_frames, None, _INT_KINDS, "integer")
     negative = counts < 0

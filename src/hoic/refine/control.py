@@ -11,6 +11,7 @@ the authors' online system did.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -27,6 +28,8 @@ from hoic.policy.inference import normalize
 from hoic.rotations import quat_normalize
 from hoic.scene.build import Scene
 from hoic.scene.state import HandObjectState, read_state
+
+logger = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 Actor = Callable[[NDArray[np.float32]], NDArray]
@@ -63,6 +66,55 @@ class RefinedFrame:
     num_contacts: int
     reset: bool
     bridged: int = 0
+
+
+def check_stand_in(policy: Policy, object_name: str, as_object: str | None) -> str | None:
+    """Checks an explicit request to refine an object with the policy of another: a scan or a
+    copy of the policy's object under its own name (``as_object``, ``--as-object``).
+
+    The object's own geometry (its mesh, mass and convex parts) is simulated; only the policy
+    is the other object's.
+
+    Args:
+        policy: The policy.
+        object_name: The refined object (the sequence's or the stream's).
+        as_object: The object the policy is used as, which must be the policy's; None for none.
+
+    Returns:
+        ``as_object`` when the object is not the policy's and is refined with its policy; None
+        when the object is the policy's (``as_object`` then changes nothing) or none is given.
+
+    Raises:
+        ConfigError: ``as_object`` is not the policy's object.
+    """
+    if as_object is None:
+        return None
+    if as_object != policy.object_name:
+        raise ConfigError(
+            f"as_object = {as_object!r}: the policy was trained for {policy.object_name!r}; "
+            f"name the policy's object (--as-object {policy.object_name}) or use a policy of "
+            f"{as_object!r}"
+        )
+    return None if object_name == policy.object_name else as_object
+
+
+def stand_in_fix(object_name: str, policy_object: str) -> str:
+    """The fix for an object that is not the policy's: its own policy, or the explicit stand-in."""
+    return (
+        f"use a policy of {object_name!r} (hoic policy info shows a policy's object), or, if "
+        f"{object_name!r} is a scan or copy of {policy_object!r}, refine it with this policy "
+        f"explicitly: --as-object {policy_object} (as_object={policy_object!r})"
+    )
+
+
+def warn_stand_in(object_name: str, policy_object: str) -> None:
+    """Logs that an object is refined with the policy of another."""
+    logger.warning(
+        "refining %r with the policy trained for %r: its own geometry is simulated with a "
+        "policy that never saw it; compare the result with its input (hoic evaluate)",
+        object_name,
+        policy_object,
+    )
 
 
 def policy_actor(policy: Policy) -> Actor:

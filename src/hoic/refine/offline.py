@@ -16,7 +16,15 @@ from hoic.envs.config import TerminationConfig
 from hoic.envs.reference import build_reference
 from hoic.errors import SequenceError
 from hoic.policy import Policy
-from hoic.refine.control import Actor, ControlLoop, RefinedFrame, policy_actor
+from hoic.refine.control import (
+    Actor,
+    ControlLoop,
+    RefinedFrame,
+    check_stand_in,
+    policy_actor,
+    stand_in_fix,
+    warn_stand_in,
+)
 
 
 @dataclass(frozen=True)
@@ -38,19 +46,37 @@ class RefinedSequence:
         return int(self.reset_frames.shape[0])
 
 
-def check_policy_input(policy: Policy, sequence: Sequence) -> None:
-    """Raises a `SequenceError` unless the policy can refine the sequence (object, rate)."""
-    if sequence.object != policy.object_name:
+def check_policy_input(
+    policy: Policy, sequence: Sequence, as_object: str | None = None
+) -> str | None:
+    """Raises unless the policy can refine the sequence (object, rate).
+
+    Args:
+        policy: The policy.
+        sequence: The kinematic input.
+        as_object: Refine a sequence of another object (a scan of the policy's object under its
+            own name) with the policy anyway; must name the policy's object.
+
+    Returns:
+        ``as_object`` where it takes effect (`hoic.refine.control.check_stand_in`), else None.
+
+    Raises:
+        SequenceError: The sequence is of another object (without ``as_object``) or rate.
+        ConfigError: ``as_object`` is not the policy's object.
+    """
+    stand_in = check_stand_in(policy, sequence.object, as_object)
+    if stand_in is None and sequence.object != policy.object_name:
         raise SequenceError(
             "object",
             f"is {sequence.object!r}, the policy was trained for {policy.object_name!r}",
-            f"use a policy of {sequence.object!r} (hoic policy info shows a policy's object)",
+            stand_in_fix(sequence.object, policy.object_name),
         )
     rate = policy.env_config.policy_frequency
     if abs(sequence.fps - rate) > 1e-6 * rate:
         raise SequenceError(
             "fps", f"is {sequence.fps} Hz, the policy runs at {rate} Hz", "resample the input"
         )
+    return stand_in
 
 
 def assemble_output(
@@ -133,7 +159,12 @@ def _checked_input(sequence: Sequence) -> Sequence:
 
 
 def refine_sequence(
-    policy: Policy, sequence: Sequence, *, progress: bool = False, actor: Actor | None = None
+    policy: Policy,
+    sequence: Sequence,
+    *,
+    progress: bool = False,
+    actor: Actor | None = None,
+    as_object: str | None = None,
 ) -> RefinedSequence:
     """Refines a kinematic sequence with a trained policy.
 
@@ -142,11 +173,19 @@ def refine_sequence(
         sequence: The kinematic input (ground truth, if present, is ignored).
         progress: Show a progress bar.
         actor: The action function (default: the policy's deterministic mean).
+        as_object: Refine a sequence of another object with this policy anyway: the name of
+            the policy's object (e.g. ``"box"`` for a scan of the box imported as
+            ``"real_box"``). The sequence's own object is simulated; a warning is logged and
+            the output's ``meta["refinement"]["as_object"]`` records it.
 
     Raises:
-        SequenceError: The sequence is of another object or rate, or too short.
+        SequenceError: The sequence is of another object (without ``as_object``) or rate, or
+            too short.
+        ConfigError: ``as_object`` is not the policy's object.
     """
-    check_policy_input(policy, _checked_input(sequence))
+    stand_in = check_policy_input(policy, _checked_input(sequence), as_object)
+    if stand_in is not None:
+        warn_stand_in(sequence.object, stand_in)
     loop = ControlLoop(
         sequence.object,
         policy.env_config,
@@ -155,7 +194,9 @@ def refine_sequence(
         curriculum_iteration=policy.curriculum_iteration,
     )
     frames = run_loop(loop, sequence, progress)
-    method = {"method": "hoic", "policy": policy.meta.get("training", {})}
+    method: dict[str, Any] = {"method": "hoic", "policy": policy.meta.get("training", {})}
+    if stand_in is not None:
+        method["as_object"] = stand_in
     return assemble_output(frames, sequence, method)
 
 

@@ -14,7 +14,14 @@ from hoic.data.validate import validate_frame
 from hoic.envs.reference import ReferenceBuilder
 from hoic.errors import ConfigError, SequenceError, SequenceWarning
 from hoic.policy import Policy
-from hoic.refine.control import ControlLoop, RefinedFrame, policy_actor
+from hoic.refine.control import (
+    ControlLoop,
+    RefinedFrame,
+    check_stand_in,
+    policy_actor,
+    stand_in_fix,
+    warn_stand_in,
+)
 from hoic.scene.state import HandObjectState
 
 _UNIT = 1e-12
@@ -47,9 +54,16 @@ class StreamingRefiner:
         hand_scale: The size of the tracked hand (`Sequence.hand_scale`).
         max_gap: The longest run of lost frames a push may skip (s); a longer pause is
             refused (start a new refiner after it).
+        as_object: Refine another object than the policy's anyway (a scan of it under its own
+            name): the policy's object's name. The tracked object's own geometry is simulated;
+            a warning is logged and `as_object` keeps it.
+
+    Attributes:
+        as_object: The policy's object where it stands in for the tracked one, else None.
 
     Raises:
-        ConfigError: Another object than the policy's, or a look-ahead it cannot use.
+        ConfigError: Another object than the policy's (without ``as_object``), an
+            ``as_object`` that is not the policy's object, or a look-ahead it cannot use.
     """
 
     def __init__(
@@ -59,11 +73,14 @@ class StreamingRefiner:
         lookahead: int | None = None,
         hand_scale: float = 1.0,
         max_gap: float = 10.0,
+        *,
+        as_object: str | None = None,
     ) -> None:
-        if object_name != policy.object_name:
+        self.as_object = check_stand_in(policy, object_name, as_object)
+        if self.as_object is None and object_name != policy.object_name:
             raise ConfigError(
                 f"object {object_name!r}: the policy was trained for {policy.object_name!r}; "
-                "use a policy of the tracked object"
+                f"{stand_in_fix(object_name, policy.object_name)}"
             )
         config = policy.env_config
         future, delay = config.future_frames, config.input_delay
@@ -79,6 +96,8 @@ class StreamingRefiner:
             raise ConfigError(f"max_gap = {max_gap!r} s is invalid; use a duration >= 0")
         self.fps = config.policy_frequency
         self._max_gap = round(max_gap * self.fps)
+        if self.as_object is not None:
+            warn_stand_in(object_name, self.as_object)
         self._loop = ControlLoop(
             object_name,
             policy.env_config,
