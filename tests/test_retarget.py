@@ -78,6 +78,7 @@ def test_exact_keypoints_give_back_the_hand(truth, layout: KeypointLayout) -> No
     assert tips.mean() < 1e-4 and result.report["fit_residual_mm"]["max"] < 0.1
     np.testing.assert_allclose(refit.obj_pos, truth.obj_pos, atol=1e-9)
     assert refit.valid.all() and refit.meta["source"]["layout"] == layout.name
+    assert not result.report["smoothed"] and result.report["jitter_mm"] < 0.5
     if layout is not TIPS6:  # 21 and 26 points pin every joint
         np.testing.assert_allclose(refit.hand_joints, truth.hand_joints, atol=2e-3)
 
@@ -92,6 +93,7 @@ def test_noisy_and_missing_keypoints_are_fitted_and_lost_frames_marked(truth) ->
     confidence[:, 8] = 0.1  # the index tip is never trusted
     noisy = dataclasses.replace(tracking, keypoints=points, confidence=confidence)
     result = import_tracking(noisy, MEDIAPIPE21, "box")
+    assert result.report["smoothed"] and result.report["jitter_mm"] > 3.0
     refit = result.sequence
     assert refit.valid[10:13].tolist() == [False] * 3 and refit.valid.sum() == FRAMES - 3
     assert (refit.extras["fit_residual"][10:13] == 0).all()
@@ -240,7 +242,7 @@ def test_keypoints_experiment_reports_every_layout_and_noise_level(tmp_path: Pat
     assert payload["native"]["box"]["tip_err_mm"] > 1.0  # the tracker's own noise
     assert "| tips6 σ=5 |" in (tmp_path / "keypoints.md").read_text()
     table = {"native": {"box": {"tip_err_mm": 6.0, "obj_iou": 0.6, "resets": 2.0}}}
-    table["imported"] = {"box": {"tip_err_mm": 6.5, "obj_iou": 0.7, "resets": 2.9}}
+    table["imported"] = {"box": {"tip_err_mm": 6.7, "obj_iou": 0.7, "resets": 2.9}}
     checks = _within(table)["box"]
-    assert checks["tip_err_mm"] and not checks["obj_iou"] and checks["resets"]
+    assert not checks["tip_err_mm"] and checks["obj_iou"] and checks["resets"]
     assert not checks["phys_ratio"]  # missing on both sides: not shown to hold

@@ -137,6 +137,7 @@ def _data_import(args: argparse.Namespace) -> None:
         object_units=args.object_units,
         hand_scale=args.hand_scale,
         mirror=args.mirror,
+        smoothing_window=args.smoothing_window,
     )
     tracking = read_tracking(args.input, args.quat_order)
     result = import_tracking(tracking, load_layout(args.layout), args.object, config)
@@ -528,6 +529,12 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     imported.add_argument("--hand-scale", type=positive_float, help="default: from bone lengths")
     imported.add_argument("--mirror", action="store_true", help="mirror a left hand into a right")
+    imported.add_argument(
+        "--smoothing-window",
+        type=positive_int,
+        default=9,
+        help="Savitzky-Golay window over the keypoint tracks (odd frames; 1: none; default 9)",
+    )
     imported.add_argument("--report", type=Path, help="write the fit report as JSON here")
     imported.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     exported = add(

@@ -27,6 +27,7 @@ from hoic.constants import BUILTIN_OBJECTS
 from hoic.data import load_sequence, save_sequence
 from hoic.data.sequence import GT_HAND_SCALE_KEY, Sequence
 from hoic.errors import ConfigError
+from hoic.evaluate.metric_records import is_metric, metric
 from hoic.experiments.table2 import Table2Config, run_table2, sequences_of
 from hoic.io_utils import write_json_atomic, write_text_atomic
 from hoic.retarget.files import Tracking
@@ -215,16 +216,19 @@ def _mean(rows: list[dict[str, float]]) -> dict[str, float]:
 
 
 def _within(table2: dict[str, dict[str, dict[str, float]]]) -> dict[str, dict[str, bool]]:
-    """Per object and metric: the imports' refinement within 10 % of the native one's (the
-    resets within 10 % or 1 per sequence)."""
+    """Per object and metric: whether the imports' refinement is at most 10 % worse than the
+    native input's (in the metric's direction; the resets at most 10 % or 1 per sequence
+    more)."""
     out: dict[str, dict[str, bool]] = {}
     for name, native in table2["native"].items():
         imported = table2["imported"][name]
         checks = {}
         for key in (*COMPARED, "resets"):
             a, b = imported.get(key, math.nan), native.get(key, math.nan)
+            higher = is_metric(key) and metric(key).higher_is_better
+            worse = b - a if higher else a - b
             slack = max(0.1 * abs(b), 1.0 if key == "resets" else 0.0)
-            checks[key] = bool(math.isfinite(a) and math.isfinite(b) and abs(a - b) <= slack)
+            checks[key] = bool(math.isfinite(a) and math.isfinite(b) and worse <= slack)
         out[name] = checks
     return out
 
@@ -273,5 +277,5 @@ def keypoints_markdown(payload: dict[str, Any]) -> str:
                 for k in (*COMPARED, "resets")
             ]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
-        lines += ["", "✗: more than 10 % apart (resets: more than 10 % and 1 per sequence)."]
+        lines += ["", "✗: more than 10 % worse (resets: more than 10 % and 1 per sequence more)."]
     return "\n".join(lines) + "\n"

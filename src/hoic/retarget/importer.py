@@ -16,11 +16,13 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from hoic import constants as C
 from hoic.data.sequence import HAND_SCALE_KEY, Sequence
+from hoic.data.smoothing import smooth_values
 from hoic.data.validate import validate_sequence
 from hoic.errors import ConfigError, SequenceError
 from hoic.retarget.files import Tracking
@@ -59,6 +61,14 @@ class ImportConfig:
         mirror: Mirror a left hand (and the object's poses) through the world's x = 0 plane
             into a right one; without it a left hand is refused.
         fps: The rate to resample to (Hz).
+        smoothing_window: Savitzky–Golay window (frames, odd; 1: none) over each keypoint's
+            track before the fit, order 2: it takes out the tracker's frame-to-frame jitter,
+            which the fit would otherwise turn into joint-angle noise, and clipped at the joint
+            limits, a bias (missing points are bridged for their neighbours, not filled).
+        jitter_threshold: Smooth only keypoints this jittery or more (m): the median distance
+            of the tracks from their smoothed version (0: always). Clean keypoints (a
+            refinement's export: 0.15 mm) are fitted as they are, noisy ones (σ = 1 mm per
+            coordinate: 1.3 mm) smoothed.
         ik: The inverse kinematics' settings.
     """
 
@@ -67,6 +77,8 @@ class ImportConfig:
     hand_scale: float | None = None
     mirror: bool = False
     fps: float = POLICY_RATE
+    smoothing_window: int = 9
+    jitter_threshold: float = 5e-4
     ik: IKConfig = field(default_factory=IKConfig)
 
     def __post_init__(self) -> None:
@@ -74,6 +86,11 @@ class ImportConfig:
             value = getattr(self, name)
             if value is not None and value not in UNITS:
                 raise ConfigError(f"{name} = {value!r}; fix: use one of {', '.join(UNITS)}")
+        if self.smoothing_window < 1 or self.smoothing_window % 2 == 0:
+            raise ConfigError(
+                f"smoothing_window = {self.smoothing_window}; fix: give an odd number of "
+                "frames (1: no smoothing)"
+            )
 
 
 @dataclass(frozen=True)
@@ -174,13 +191,18 @@ def import_tracking(
         mirrored = True
     scale, source = _hand_scale(keypoints, layout, config)  # (which names a unit mistake)
     _check_object_distance(keypoints, tracked.object_matrix, object_name)
+    smoothed = smooth_tracks(keypoints, config.smoothing_window)
+    jitter = _jitter(keypoints, smoothed)
+    if jitter < config.jitter_threshold:
+        smoothed = keypoints
     fitter = HandFitter(layout, scale, config.ik)
     fits = [
-        fitter.fit(keypoints[t], None if tracked.confidence is None else tracked.confidence[t])
+        fitter.fit(smoothed[t], None if tracked.confidence is None else tracked.confidence[t])
         for t in range(tracked.num_frames)
     ]
     qpos = np.array([f.qpos for f in fits])
-    residual = np.array([f.residual for f in fits])
+    fitted = np.array([f.residual for f in fits])
+    residual = _residuals(keypoints, qpos, layout, scale, fitter.model, fitted)
     obj_pos, obj_quat = matrices_to_pose(tracked.object_matrix)
     valid = np.isfinite(residual) & np.isfinite(obj_quat).all(axis=1)
     if not valid.any():
@@ -205,7 +227,7 @@ def import_tracking(
         extras={"fit_residual": np.where(valid, residual, 0.0)},
     )
     sequence = validate_sequence(sequence.to_arrays())
-    fitted = 1e3 * residual[valid]
+    fit_mm = 1e3 * residual[valid]
     report = {
         "frames_in": tracking.num_frames,
         "frames": tracked.num_frames,
@@ -216,11 +238,13 @@ def import_tracking(
         "mirrored": mirrored,
         "lost_frames": int((~valid).sum()),
         "fit_residual_mm": {
-            "mean": float(fitted.mean()),
-            "p95": float(np.percentile(fitted, 95)),
-            "max": float(fitted.max()),
+            "mean": float(fit_mm.mean()),
+            "p95": float(np.percentile(fit_mm, 95)),
+            "max": float(fit_mm.max()),
         },
         "ik_iterations": float(np.mean([f.iterations for f in fits])),
+        "jitter_mm": 1e3 * jitter,
+        "smoothed": smoothed is not keypoints,
     }
     return ImportResult(sequence, report)
 
@@ -239,6 +263,48 @@ def _hand_scale(
         )
         return 1.0, "default"
     return estimated, "bone lengths"
+
+
+def _residuals(
+    keypoints: FloatArray,
+    qpos: FloatArray,
+    layout: KeypointLayout,
+    scale: float,
+    model: mujoco.MjModel,
+    fitted: FloatArray,
+) -> FloatArray:
+    """Per frame, the mean distance (m) of the fitted hand's keypoints from the tracker's (the
+    given ones, before smoothing); NaN where the fit failed (`fitted` NaN)."""
+    points = hand_keypoints(layout, scale, qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], model=model)
+    distance = np.linalg.norm(points - keypoints, axis=-1)
+    seen = np.isfinite(distance)
+    mean = np.where(seen, distance, 0.0).sum(axis=1) / np.maximum(seen.sum(axis=1), 1)
+    return np.where(np.isfinite(fitted) & seen.any(axis=1), mean, np.nan)
+
+
+def smooth_tracks(keypoints: FloatArray, window: int) -> FloatArray:
+    """Each keypoint's track (T, K, 3) smoothed by Savitzky–Golay (order 2) over `window`
+    frames; missing values are interpolated for their neighbours' sake and stay missing."""
+    if window <= 1 or keypoints.shape[0] < window:
+        return keypoints
+    seen = np.isfinite(keypoints).all(axis=2)
+    frames = np.arange(keypoints.shape[0])
+    filled = keypoints.copy()
+    for k in range(keypoints.shape[1]):
+        if seen[:, k].sum() >= 2:
+            for axis in range(3):
+                filled[:, k, axis] = np.interp(
+                    frames, frames[seen[:, k]], keypoints[seen[:, k], k, axis]
+                )
+    smoothed = smooth_values(np.where(np.isfinite(filled), filled, 0.0), window, 2)
+    return np.where(seen[..., None], smoothed, np.nan)
+
+
+def _jitter(keypoints: FloatArray, smoothed: FloatArray) -> float:
+    """The median distance (m) of the keypoints from their smoothed tracks (0: none seen)."""
+    distance = np.linalg.norm(keypoints - smoothed, axis=-1)
+    distance = distance[np.isfinite(distance)]
+    return float(np.median(distance)) if distance.size else 0.0
 
 
 def _check_object_distance(keypoints: FloatArray, matrices: FloatArray, object_name: str) -> None:

@@ -43,11 +43,23 @@ def layout_bones(layout: KeypointLayout) -> list[tuple[int, int, str, str]]:
     return out
 
 
+def bone_length(lengths: FloatArray) -> float:
+    """A rigid bone's length from its measured lengths over the frames (m), with the noise's
+    lengthening taken out: with isotropic noise of variance s² per coordinate on each end, a
+    bone of length L ≫ s measures ℓ = |L + n|, n ~ N(0, 2s²·I): E ℓ² = L² + 6s² and
+    Var ℓ ≈ 2s² (the noise along the bone), so (E ℓ)² ≈ L² + 4s². Hence L² ≈ median(ℓ)² −
+    2·spread², the spread from the median absolute deviation (robust to outliers); at most
+    halved."""
+    median = float(np.median(lengths))
+    spread = 1.4826 * float(np.median(np.abs(lengths - median)))
+    return float(np.sqrt(max(median**2 - 2.0 * spread**2, 0.25 * median**2)))
+
+
 def estimate_hand_scale(
     keypoints: FloatArray, layout: KeypointLayout, unit_model: mujoco.MjModel
 ) -> float | None:
-    """The hand's size from the median length of each bone over the frames, against the same
-    bones of the default hand: Σ m_b l_b / Σ l_b² (least squares). None when the layout has no
+    """The hand's size from each bone's length over the frames (`bone_length`), against the
+    same bones of the default hand: Σ m_b l_b / Σ l_b² (least squares). None when the layout has no
     bone (e.g. wrist and fingertips only).
 
     Args:
@@ -69,7 +81,7 @@ def estimate_hand_scale(
         lengths = np.linalg.norm(keypoints[:, i] - keypoints[:, j], axis=-1)
         lengths = lengths[np.isfinite(lengths)]
         if lengths.size:
-            measured.append(float(np.median(lengths)))
+            measured.append(bone_length(lengths))
             model.append(float(np.linalg.norm(offsets[a] - offsets[b])))
     if not measured:
         return None
