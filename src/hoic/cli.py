@@ -406,6 +406,16 @@ def _experiment_keypoints(args: argparse.Namespace) -> None:
     print(f"wrote {args.out / 'keypoints.md'}, {args.out / 'results.json'}")
 
 
+def _keypoint_file_options(parser: argparse.ArgumentParser, source: str, out: str) -> None:
+    """The options shared by `data import` and `data export`."""
+    layouts = "mediapipe21, openpose21, mano21, openxr26, tips6, or a layout .json"
+    parser.add_argument("input", type=Path, help=source)
+    parser.add_argument("--layout", required=True, help=f"keypoint layout: {layouts}")
+    parser.add_argument("--out", required=True, type=Path, help=out)
+    parser.add_argument("--units", default="m", choices=("m", "cm", "mm"), help="length unit")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+
+
 def _add_generation_options(parser: argparse.ArgumentParser) -> None:
     """The options shared by `data synth` and `data benchmark`."""
     parser.add_argument("--seed", type=int, default=0, help="seed of the run")
@@ -509,18 +519,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     plot.add_argument("file", type=Path, help="sequence .npz file")
     plot.add_argument("--out", required=True, type=Path, help="output .png file")
-    layouts = "mediapipe21, openpose21, mano21, openxr26, tips6, or a layout .json"
     imported = add(
         data_commands,
         "import",
         _data_import,
         "fit hoic's hand to a tracker's keypoints and object poses (.npz, .json, .csv)",
     )
-    imported.add_argument("input", type=Path, help="tracker file (see docs/retarget.md)")
-    imported.add_argument("--layout", required=True, help=f"keypoint layout: {layouts}")
+    _keypoint_file_options(imported, "tracker file (see docs/retarget.md)", "output sequence .npz")
     imported.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
-    imported.add_argument("--out", required=True, type=Path, help="output sequence .npz")
-    imported.add_argument("--units", default="m", choices=("m", "cm", "mm"))
     imported.add_argument(
         "--object-units", choices=("m", "cm", "mm"), help="the object poses' (default --units)"
     )
@@ -533,22 +539,17 @@ def _build_parser() -> argparse.ArgumentParser:
         "--smoothing-window",
         type=positive_int,
         default=9,
-        help="Savitzky-Golay window over the keypoint tracks (odd frames; 1: none; default 9)",
+        help="Savitzky-Golay window over jittery keypoint tracks (odd frames; 1: none; default 9)",
     )
     imported.add_argument("--report", type=Path, help="write the fit report as JSON here")
-    imported.add_argument("--overwrite", action="store_true", help="replace an existing --out")
     exported = add(
         data_commands,
         "export",
         _data_export,
         "write a sequence's hand as keypoints of a layout and its object poses",
     )
-    exported.add_argument("input", type=Path, help="sequence .npz file (e.g. a refinement)")
-    exported.add_argument("--layout", required=True, help=f"keypoint layout: {layouts}")
-    exported.add_argument("--out", required=True, type=Path, help="output .npz, .json or .csv")
-    exported.add_argument("--units", default="m", choices=("m", "cm", "mm"))
+    _keypoint_file_options(exported, "sequence .npz (e.g. a refinement)", "output .npz/.json/.csv")
     exported.add_argument("--quat-order", default="wxyz", choices=("wxyz", "xyzw"))
-    exported.add_argument("--overwrite", action="store_true", help="replace an existing --out")
 
     scene = add(commands, "scene", _scene, "render the scene of an object offscreen to a PNG")
     scene.add_argument("--object", required=True, help="object name (see `hoic assets list`)")
