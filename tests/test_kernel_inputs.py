@@ -54,3 +54,13 @@ def test_entry_point_reads_strided_and_contiguous_contacts_alike() -> None:
     fast = entry_point(_weighted_sum, single)
     for contacts in (strided, single):
         assert fast(contacts) == _weighted_sum.py_func(contacts)
+
+
+def test_type_key_tells_layouts_and_dtypes_apart() -> None:
+    from hoic.envs.kernel_inputs import type_key
+
+    a = np.zeros((4, 3))
+    assert type_key((a, 1)) == type_key((np.ones((4, 3)), 2))
+    assert type_key((a,)) != type_key((a[:, :2],))  # strided
+    assert type_key((a,)) != type_key((a.astype(np.float32),))
+    assert type_key((a,)) != type_key((a[0],))

@@ -29,6 +29,7 @@ from hoic.envs.kernel_inputs import (
     StepBuffers,
     StepSettings,
     entry_point,
+    type_key,
 )
 from hoic.envs.observation import observation_size
 from hoic.envs.reference import Reference, build_reference
@@ -300,6 +301,7 @@ class HOImitationEnv(gym.Env):
             _NAN_WARNINGS,
         )
         self._kernels: tuple[Callable[..., Any], Callable[..., int]] | None = None
+        self._reference_kind: tuple[Any, ...] | None = None
         self._ctrl = data.ctrl
         self._xfrc_row = data.xfrc_applied[self._obj]
         self._warnings = data.warning.number
@@ -416,8 +418,13 @@ class HOImitationEnv(gym.Env):
 
     def _follow(self, reference: Reference) -> None:
         """Makes `reference` the one the kernels read, and resolves the kernels for its arrays'
-        types."""
+        types where they differ from the last reference's (resolving costs about 1.4 ms, and a
+        streamed reference is extended every push)."""
         self._ref = reference
+        kind = type_key(reference)
+        if self._kernels is not None and kind == self._reference_kind:
+            return
+        self._reference_kind = kind
         apply_action = entry_point(
             kernels.apply_action,
             np.zeros(self.action_space.shape),

@@ -25,7 +25,7 @@ import numpy as np
 
 from hoic.constants import BUILTIN_OBJECTS
 from hoic.data import load_sequence, save_sequence
-from hoic.data.sequence import GT_HAND_SCALE_KEY, Sequence
+from hoic.data.sequence import GT_HAND_SCALE_KEY, POSE_FIELDS, Sequence
 from hoic.errors import ConfigError
 from hoic.evaluate.metric_records import is_metric, metric
 from hoic.experiments.table2 import Table2Config, run_table2, sequences_of
@@ -34,7 +34,6 @@ from hoic.retarget.files import Tracking
 from hoic.retarget.importer import ImportConfig, export_tracking, import_tracking
 from hoic.retarget.layouts import BUILTIN_LAYOUTS, TIPS6, load_layout
 from hoic.retarget.objects import pose_matrices
-from hoic.retarget.points import hand_keypoints
 
 COMPARED = ("tip_err_mm", "obj_iou", "phys_ratio", "penetration_mm")
 """The refined Table 2 metrics the acceptance compares (and the resets)."""
@@ -87,15 +86,11 @@ def hand_errors(motion: Sequence, truth: Sequence) -> dict[str, float]:
     """Finger angles (°, mean absolute), fingertips (mm, mean) and palm position (mm, mean) of
     a motion against its truth, each on its own hand size."""
 
+    from hoic.evaluate.metrics import fingertip_positions
+
     def tips(sequence: Sequence) -> np.ndarray:
-        points = hand_keypoints(
-            TIPS6,
-            sequence.hand_scale,
-            sequence.hand_root_pos,
-            sequence.hand_root_quat,
-            sequence.hand_joints,
-        )
-        return points[:, 1:]
+        poses = {name: getattr(sequence, name) for name in POSE_FIELDS}
+        return fingertip_positions(sequence.object, poses, sequence.hand_scale)
 
     return {
         "joint_err_deg": float(np.degrees(np.abs(motion.hand_joints - truth.hand_joints).mean())),
