@@ -92,6 +92,7 @@ def test_a_missing_policy_names_the_object(policies: Path, tmp_path: Path) -> No
     assert not (tmp_path / "a" / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_demo_command(demo: tuple[Path, ObjectDemo], policies: Path, tmp_path: Path, capsys):
     _, result = demo
     options = ["--workers", "1", "--frames", str(FRAMES), "--no-video", "--objects", "box"]

@@ -38,6 +38,7 @@ def inputs(untrained_box_policy: Path, tmp_path_factory: pytest.TempPathFactory)
 
 
 @pytest.mark.render
+@pytest.mark.slow
 def test_table2_layout_determinism_and_cache(inputs: Path, tmp_path: Path, monkeypatch, capsys):
     options = ["--objects", "box", "--iou-scale", "0.25"]
     options += ["--policies", str(inputs / "policies"), "--sequences", str(inputs / "sequences")]
