@@ -16,6 +16,7 @@ from pathlib import Path
 
 from hoic import __version__
 from hoic.cli_args import check_output, check_suffix, positive_float, positive_int
+from hoic.cli_stream import add_stream_commands
 from hoic.constants import BUILTIN_OBJECTS
 from hoic.data.validate import MAX_FRAMES
 from hoic.errors import HoicError
@@ -676,6 +677,8 @@ def _build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", required=True, type=Path, help="output name (no suffix)")
     info = add(policy_commands, "info", _policy_info, "describe an exported policy")
     info.add_argument("policy", type=Path, help="policy .json or .safetensors")
+
+    add_stream_commands(commands, add, _max_frames_option)
 
     experiment = commands.add_parser("experiment", help="the paper's experiments and ours")
     experiment_commands = experiment.add_subparsers(

@@ -97,8 +97,9 @@ def smooth_rotations(
         return quats[frames].copy()
     inverse = quat_conjugate(quats[frames])
     weights = _weights(frames, starts, window, order)
+    rows = starts[:, None] + np.arange(window)  # (K, window)
+    terms = weights[..., None] * quat_to_rotvec(quat_multiply(inverse[:, None], quats[rows]))
     delta = np.zeros((frames.size, 3))
-    for k in range(window):
-        relative = quat_multiply(inverse, quats[starts + k])
-        delta += weights[:, k, None] * quat_to_rotvec(relative)
+    for k in range(window):  # summed in window order: the same sums for any frames
+        delta += terms[:, k]
     return quat_multiply(quats[frames], quat_from_rotvec(delta))

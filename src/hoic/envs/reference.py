@@ -87,7 +87,10 @@ class Reference(NamedTuple):
 class ReferenceBuilder:
     """Builds a `Reference` frame by frame, as a tracker delivers them.
 
-    Each frame's kinematics is computed once, when it arrives. Velocities are finite differences
+    Each frame's kinematics is computed when a `reference` first needs it (and again only where
+    later frames change its pose), so a stream that reads a few frames beyond the one it
+    refines pays for about one frame per push, however long the smoothing window is. Velocities
+    are finite differences
     at the sequence's rate: central where both neighbours exist, second-order one-sided at the
     first and at the current last frame (first-order while there are two frames), so a frame's
     value is final once the next frame (for the first frame: the next two) arrived. Angular
@@ -98,8 +101,9 @@ class ReferenceBuilder:
     filter over W frames (`hoic.data.smoothing`; finger angles clipped to their ranges): the
     look-ahead that a refinement has anyway takes out the tracker's jitter, which stiff servos
     would otherwise reproduce. A frame's pose is then final once W // 2 frames follow it, and
-    the frames before that are recomputed as frames arrive; the result equals the whole input
-    smoothed at once. The finger angles may have a window of their own (then W is the larger).
+    the frames before that are recomputed as frames arrive (when next read); the result equals
+    the whole input smoothed at once. The finger angles may have a window of their own (then W
+    is the larger).
 
     With a bridge horizon B, lost frames (``valid`` false) are bridged before the smoothing
     (`hoic.envs.bridge`): a lost frame holds the last valid pose until the next valid frame
@@ -138,6 +142,7 @@ class ReferenceBuilder:
         self._num = 0
         self._final = 0  # frames whose velocities no later frame changes
         self._posed = 0  # frames whose smoothed pose no later frame changes
+        self._fresh = 0  # frames whose kinematics is computed from the frames so far
         self._arrays: dict[str, FloatArray] = {}
         num_points = len(self._bodies) + len(index.fingertip_sites)
         self._shapes = {
@@ -224,20 +229,29 @@ class ReferenceBuilder:
         self._num = n = t + 1
         window = self._window
         if window == 1:
-            for frame in range(changed, n):
-                self._pose(frame, [raw[name][frame] for name in _RAW])
-            self._final = min(self._final, max(0, changed - 1))
-            return
-        # the frames whose smoothed pose changes: those within half a window of a changed
-        # frame, and the first half window's, fitted over the first W frames
-        start = min(self._posed, 0 if changed < window else changed - window // 2)
-        frames = np.arange(start, n)
-        tracks = [raw[name][:n] for name in _RAW]
-        smooth = smooth_pose_tracks(tracks, self._windows, self._order, frames)
-        for k, frame in enumerate(frames):
-            self._pose(int(frame), [pose[k] for pose in smooth])
+            start = changed
+        else:
+            # the frames whose smoothed pose changes: those within half a window of a changed
+            # frame, and the first half window's, fitted over the first W frames
+            start = min(self._posed, 0 if changed < window else changed - window // 2)
+            self._posed = max(0, n - window // 2) if n >= window else 0
+        self._fresh = min(self._fresh, start)
         self._final = min(self._final, max(0, start - 1))  # their neighbours moved
-        self._posed = max(0, n - window // 2) if n >= window else 0
+
+    def _refresh(self, end: int) -> None:
+        """Computes the kinematics of the frames before `end` that are not up to date."""
+        if self._fresh >= end:
+            return
+        raw, n = self._raw, self._num
+        frames = np.arange(self._fresh, end)
+        if self._window == 1:
+            poses = [raw[name][frames] for name in _RAW]
+        else:
+            tracks = [raw[name][:n] for name in _RAW]
+            poses = smooth_pose_tracks(tracks, self._windows, self._order, frames)
+        for k, frame in enumerate(frames):
+            self._pose(int(frame), [pose[k] for pose in poses])
+        self._fresh = end
 
     def _pose(self, t: int, pose: list[ArrayLike]) -> None:
         """Sets frame t's pose (the input's fields of one frame, `_RAW` order) and its
@@ -285,21 +299,32 @@ class ReferenceBuilder:
         a["obj_qvel"][t, :3] = a["obj_vel"][t]
         a["obj_qvel"][t, 3:] = a["obj_rot"][t].T @ omega
 
-    def reference(self) -> Reference:
-        """The reference of the frames so far (views, valid until the next `append`)."""
+    def reference(self, frames: int | None = None) -> Reference:
+        """The reference of the frames so far (views, valid until the next `append`).
+
+        Args:
+            frames: Only the first frames (at least 2; all when None or more): a stream that
+                reads no further saves computing the provisional poses after them. Their
+                values are those of the whole reference so far.
+        """
         n, a = self._num, self._arrays
         if n < 2:
             raise SequenceError("frames", f"{n} frame(s)", "use a sequence of at least 2 frames")
+        m = n if frames is None else min(max(int(frames), 2), n)
+        self._refresh(min(m + 1, n))  # a central difference reads the next frame
         # from three frames on, the first frame's one-sided difference and an inner frame's
         # central one are final; the last frame's is redone on every call
         if n == 2:
             self._velocities(0)
-        for t in range(self._final, n - 1) if n >= 3 else ():
+        for t in range(self._final, min(m, n - 1)) if n >= 3 else ():
             self._velocities(t)
-        self._final = n - 1 if n >= 3 else 0
-        self._velocities(n - 1)
-        views = {name: array[:n] for name, array in a.items()}
-        return Reference(fps=self.fps, bridged=self._marks[:n], **views)
+        if m == n:
+            self._final = n - 1 if n >= 3 else 0
+            self._velocities(n - 1)
+        else:
+            self._final = max(self._final, m)
+        views = {name: array[:m] for name, array in a.items()}
+        return Reference(fps=self.fps, bridged=self._marks[:m], **views)
 
 
 def _track_windows(window: int, finger_window: int | None) -> tuple[int, ...]:

@@ -114,6 +114,9 @@ class StreamingRefiner:
             bridge_frames=config.bridge_frames,
         )
         self._bridging = config.bridge_frames is not None
+        # the frames after the refined one that the control step reads: its look-ahead without
+        # the input's delay (a stream without smoothing or bridge sees no more than these)
+        self._reads = max(future, 2) + 1
         window = max(config.smoothing_window, config.finger_window)
         self._warmup = window if window > 1 else 0
         self._origin: tuple[int | None, float | None] | None = None  # the first frame's place
@@ -124,6 +127,12 @@ class StreamingRefiner:
     def resets(self) -> int:
         """How often the simulation was put back on the input so far."""
         return self._loop.resets
+
+    @property
+    def warmup(self) -> int:
+        """Frames that must arrive before the first refined frame can come out (the longest
+        smoothing window; 0 without smoothing): the look-ahead applies from then on."""
+        return self._warmup
 
     @property
     def num_frames(self) -> int:
@@ -278,7 +287,8 @@ class StreamingRefiner:
         return [self._next() for _ in range(self._emitted, self._builder.num_frames)]
 
     def _next(self) -> RefinedFrame:
-        reference = self._builder.reference()
+        frames = None if self._flushed else self._emitted + self._reads
+        reference = self._builder.reference(frames)
         loop = self._loop
         out = loop.start(reference) if self._emitted == 0 else loop.advance(reference)
         self._emitted += 1
