@@ -124,7 +124,8 @@ def test_lost_frames_are_not_imitated_and_are_marked(lossy: Sequence) -> None:
 
 def test_a_stream_with_gaps_equals_the_offline_refinement(policy: Policy, lossy: Sequence) -> None:
     """Lost frames reach the stream three ways: pushed with ``valid=False``, pushed as None,
-    or skipped by the next frame's index or timestamp."""
+    or skipped by the next frame's index or timestamp; with the timestamps, the refiner also
+    computes ahead between pushes (`prepare`), which a gap's end must undo."""
     offline = refine_sequence(policy, lossy).sequence
     for place in ("index", "timestamp"):
         refiner = StreamingRefiner(policy, "box", hand_scale=lossy.hand_scale)
@@ -138,6 +139,8 @@ def test_a_stream_with_gaps_equals_the_offline_refinement(policy: Policy, lossy:
                 frames += refiner.push(pushed, valid=False, **at)
             else:
                 frames += refiner.push(frame_state(lossy, t), **at)
+            if place == "timestamp":
+                refiner.prepare()
         frames += refiner.flush()
         assert [f.index for f in frames] == list(range(FRAMES))
         for name in _POSE:

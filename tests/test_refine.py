@@ -127,6 +127,11 @@ def test_reference_builder_smooths_like_the_whole_input_at_once(
         builder.append(*(getattr(clip, name)[t] for name in _POSE))
         if t in (3, 20):  # a reference read mid-stream changes nothing of the final one
             builder.reference()
+        if t >= 30:  # nor do partial ones; their frames are final once the window has passed
+            partial = builder.reference(t - 10)
+            assert partial.num_frames == t - 10
+            np.testing.assert_array_equal(partial.points, offline.points[: t - 10])
+            np.testing.assert_array_equal(partial.obj_omega[:-1], offline.obj_omega[: t - 11])
     streamed = builder.reference()
     for name in offline._fields:
         if name != "fps":
@@ -332,8 +337,10 @@ def test_a_shipped_policy_streams_exactly_its_offline_refinement() -> None:
         out = refiner.push(frame_state(clip, t), valid=bool(clip.valid_mask[t]))
         first = t if out and first is None else first
         frames += out
+        if t % 3:
+            refiner.prepare()  # computing ahead between pushes changes nothing
     frames += refiner.flush()
-    assert first == 60 and refiner.lookahead == 45
+    assert first == 60 and refiner.lookahead == 45 and refiner.warmup == 61
     for name in _POSE:
         streamed = np.array([getattr(f.state, name) for f in frames])
         np.testing.assert_array_equal(streamed, getattr(offline, name), err_msg=name)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -27,6 +28,9 @@ def _serve(args: argparse.Namespace) -> None:
     )
     policies = [Policy.load(resolve_policy(spec)) for spec in args.policy or BUNDLED]
     server = StreamServer(policies, config)
+    # the sessions' refinement threads hand the interpreter to the network thread within
+    # 1 ms instead of Python's default 5 ms: a frame that arrives mid-step waits less
+    sys.setswitchinterval(1e-3)
     print(f"loading {', '.join(server.policies)} ...", flush=True)
     server.warm_up()
 

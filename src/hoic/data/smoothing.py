@@ -66,10 +66,11 @@ def smooth_values(
     if values.shape[0] < window:
         return values[frames].copy()
     weights = _weights(frames, starts, window, order)
-    shape = (frames.size,) + (1,) * (values.ndim - 1)
+    rows = starts[:, None] + np.arange(window)  # (K, window)
+    terms = weights.reshape(weights.shape + (1,) * (values.ndim - 1)) * values[rows]
     total = np.zeros((frames.size, *values.shape[1:]))
     for k in range(window):  # elementwise, in window order: the same sums for any frames
-        total += weights[:, k].reshape(shape) * values[starts + k]
+        total += terms[:, k]
     return total
 
 

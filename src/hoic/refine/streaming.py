@@ -279,6 +279,16 @@ class StreamingRefiner:
             out.append(self._next())
         return out
 
+    def prepare(self) -> None:
+        """Computes ahead what the next refined frame reads of the reference (its poses,
+        kinematics and velocities), so that the push that completes it only has to step the
+        simulation. Call it between pushes, e.g. while waiting for the tracker's next frame;
+        the output is the same with or without it (a later frame that changes what was computed
+        ahead, such as the end of a gap, has it computed again)."""
+        if self._flushed or self._builder.num_frames < max(self._warmup, 2):
+            return
+        self._builder.reference(self._emitted + self._reads)
+
     def flush(self) -> list[RefinedFrame]:
         """Ends the stream: refines the frames still waiting for their look-ahead."""
         self._flushed = True

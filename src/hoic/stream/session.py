@@ -207,6 +207,8 @@ class Session:
                 "wait_ms": 1e3 * (start - arrived),
             }
             await self._send_all(out, send, timing)
+            if not self._queue:  # idle until the next frame: compute ahead what it needs
+                await asyncio.to_thread(self.refiner.prepare)
         out = await asyncio.to_thread(self.refiner.flush)
         await self._send_all(out, send, {"after": None, "push_ms": 0.0, "wait_ms": 0.0})
         await send(self.summary())
