@@ -41,7 +41,7 @@ from hoic.data.bundled import bundled_sequences
 from hoic.data.sequence import POSE_FIELDS, Sequence
 from hoic.io_utils import write_json_atomic
 from hoic.scene.state import frame_state
-from hoic.stream import AsyncStreamClient
+from hoic.stream import AsyncClient
 from hoic.stream.client import replay_async
 
 SESSIONS = (1, 2, 4, 8)
@@ -63,7 +63,7 @@ async def timed_session(sequence: Sequence, url: str) -> dict:
     """One real-time session; its latencies beyond the look-ahead (ms) and drops."""
     sent = np.full(sequence.num_frames, np.nan)
     steady, burst, dropped = [], [], 0
-    async with AsyncStreamClient(url) as client:
+    async with AsyncClient(url) as client:
         welcome = await client.open(sequence.object, sequence.fps, sequence.hand_scale)
         first_push = welcome["warmup"] - 1
 
@@ -135,7 +135,7 @@ async def fuzz(url: str, sequence: Sequence, count: int) -> dict:
 
     async def attack() -> int:
         answered = 0
-        async with AsyncStreamClient(url) as client:  # blocking: no bad frame is dropped
+        async with AsyncClient(url) as client:  # blocking: no bad frame is dropped
             await client.open(sequence.object, sequence.fps, sequence.hand_scale, overload="block")
             for payload in messages:
                 await client._live().send(payload)

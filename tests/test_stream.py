@@ -23,7 +23,7 @@ from hoic.policy import Policy
 from hoic.policy.bundled_policies import bundled_policy_path
 from hoic.refine import refine_sequence
 from hoic.scene.state import frame_state
-from hoic.stream import AsyncStreamClient, ServeConfig, StreamClient, StreamServer, replay
+from hoic.stream import AsyncClient, Client, ServeConfig, StreamServer, replay
 from hoic.stream.protocol import frame_message
 
 
@@ -92,7 +92,7 @@ def test_two_sessions_at_once_each_equal_their_own_refinement(
 def test_bad_messages_are_answered_and_the_session_goes_on(
     server: StreamServer, clip: Sequence, offline: Sequence
 ) -> None:
-    with StreamClient(server.url) as client:
+    with Client(server.url) as client:
         client.request({"type": "frame", "index": 0})  # before the hello
         assert client.receive(10)["field"] == "type"
         client.request({"type": "hello", "object": "mug", "fps": 30})
@@ -141,7 +141,7 @@ def test_a_full_queue_drops_the_oldest_frames_and_says_so(
 ) -> None:
     """Frames sent all at once to a queue of 8: the oldest waiting ones are dropped (never the
     first), a busy message counts them, and every frame still comes out, dropped ones bridged."""
-    with StreamClient(server.url) as client:
+    with Client(server.url) as client:
         client.open("box", clip.fps, clip.hand_scale, overload="drop-oldest")
         for t in range(clip.num_frames):
             client.send(frame_state(clip, t), t)
@@ -157,7 +157,7 @@ def test_a_full_queue_drops_the_oldest_frames_and_says_so(
 def test_a_client_that_leaves_mid_stream_frees_its_session(
     server: StreamServer, clip: Sequence
 ) -> None:
-    with StreamClient(server.url) as client:
+    with Client(server.url) as client:
         client.open("box", clip.fps, clip.hand_scale)
         for t in range(30):
             client.send(frame_state(clip, t), t)
@@ -171,7 +171,7 @@ def test_a_client_that_leaves_mid_stream_frees_its_session(
 
 def test_the_async_client_speaks_msgpack(server: StreamServer, clip: Sequence) -> None:
     async def exchange() -> tuple[dict, dict]:
-        async with AsyncStreamClient(server.url, binary=True) as client:
+        async with AsyncClient(server.url, binary=True) as client:
             welcome = await client.open("box", clip.fps, clip.hand_scale)
             await client._live().send(msgpack.packb({"type": "frame", "valid": "yes"}))
             return welcome, await client.receive()

@@ -59,12 +59,12 @@ def _welcomed(reply: dict[str, Any]) -> dict[str, Any]:
     return reply
 
 
-class StreamClient:
+class Client:
     """A blocking client: open a session, send frames, read what comes back.
 
     Example::
 
-        with StreamClient("ws://127.0.0.1:8765") as client:
+        with Client("ws://127.0.0.1:8765") as client:
             welcome = client.open("box", fps=30.0, hand_scale=1.0)
             for t, state in enumerate(states):
                 client.send(state, index=t)
@@ -81,7 +81,7 @@ class StreamClient:
         self.binary = binary
         self._connection: SyncConnection = connect_sync(url, compression=None)
 
-    def __enter__(self) -> StreamClient:
+    def __enter__(self) -> Client:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -135,8 +135,8 @@ class StreamClient:
             messages.append(message)
 
 
-class AsyncStreamClient:
-    """The asyncio client; the same calls as `StreamClient`, awaited.
+class AsyncClient:
+    """The asyncio client; the same calls as `Client`, awaited.
 
     Args:
         url: The server's address.
@@ -148,7 +148,7 @@ class AsyncStreamClient:
         self.binary = binary
         self._connection: ClientConnection | None = None
 
-    async def __aenter__(self) -> AsyncStreamClient:
+    async def __aenter__(self) -> AsyncClient:
         self._connection = await connect_async(self.url, compression=None)
         return self
 
@@ -157,7 +157,7 @@ class AsyncStreamClient:
 
     def _live(self) -> ClientConnection:
         if self._connection is None:
-            raise RuntimeError("use the client in `async with AsyncStreamClient(url) as client`")
+            raise RuntimeError("use the client in `async with AsyncClient(url) as client`")
         return self._connection
 
     async def request(self, message: dict[str, Any]) -> None:
@@ -237,7 +237,7 @@ async def replay_async(
         overload = "block"
     valid = sequence.valid if sequence.valid is not None else np.ones(sequence.num_frames, bool)
     sent = np.full(sequence.num_frames, np.nan)
-    async with AsyncStreamClient(url, binary) as client:
+    async with AsyncClient(url, binary) as client:
         await client.open(sequence.object, sequence.fps, sequence.hand_scale, overload=overload)
 
         async def send_all() -> None:
