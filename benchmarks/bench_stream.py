@@ -47,10 +47,12 @@ from hoic.stream.client import replay_async
 SESSIONS = (1, 2, 4, 8)
 
 
-def start_server() -> tuple[subprocess.Popen, str]:
+def start_server(workers: int | None) -> tuple[subprocess.Popen, str]:
     """`hoic serve` on a free port in its own process; returns it and its URL."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     command = [sys.executable, "-m", "hoic.cli", "serve", "--port", "0", "--max-sessions", "32"]
+    if workers is not None:
+        command += ["--workers", str(workers)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, env=env)
     for line in process.stdout:
         found = re.search(r"(ws://\S+)", line)
@@ -160,13 +162,16 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="length of each session")
     parser.add_argument("--fuzz", type=int, default=1000, help="bad messages to send")
     parser.add_argument("--json", type=Path, help="write the results here")
+    parser.add_argument(
+        "--workers", type=int, help="the server's refinement processes (default: one per core)"
+    )
     args = parser.parse_args()
 
     files = [load_sequence(path) for path in bundled_sequences("box")]
     frames = round(args.seconds * files[0].fps)
     clips = [files[k % len(files)].slice_frames(0, frames) for k in range(max(SESSIONS))]
-    process, url = start_server()
-    results: dict = {"seconds": args.seconds, "url": url}
+    process, url = start_server(args.workers)
+    results: dict = {"seconds": args.seconds, "url": url, "workers": args.workers}
     try:
         print(
             f"{'sessions':>8}  {'p50 ms':>8}  {'p99 ms':>8}  {'max ms':>8}  {'dropped':>7}  "

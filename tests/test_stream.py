@@ -48,7 +48,9 @@ def offline(policy: Policy, clip: Sequence) -> Sequence:
 
 @pytest.fixture(scope="module")
 def server(policy: Policy) -> Iterator[StreamServer]:
-    with StreamServer([policy], ServeConfig(port=0, queue_size=8)).start() as running:
+    """A server whose sessions are refined in one worker process."""
+    config = ServeConfig(port=0, queue_size=8, workers=1)
+    with StreamServer([policy], config).start() as running:
         yield running
 
 
@@ -69,6 +71,13 @@ def test_a_replay_equals_the_offline_refinement(
     assert result.dropped == 0 and result.errors == []
     _assert_same(result.refined.sequence, offline)
     assert not server.sessions  # the session was freed after its bye
+
+
+def test_sessions_refined_in_the_servers_own_process_equal_it_too(
+    policy: Policy, clip: Sequence, offline: Sequence
+) -> None:
+    with StreamServer([policy], ServeConfig(port=0, workers=0)).start() as server:
+        _assert_same(replay(clip, server.url, binary=True).refined.sequence, offline)
 
 
 def test_two_sessions_at_once_each_equal_their_own_refinement(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -25,6 +26,7 @@ def _serve(args: argparse.Namespace) -> None:
         queue_size=args.queue_size,
         overload=args.overload,
         max_sessions=args.max_sessions,
+        workers=args.workers,
     )
     policies = [Policy.load(resolve_policy(spec)) for spec in args.policy or BUNDLED]
     server = StreamServer(policies, config)
@@ -32,11 +34,14 @@ def _serve(args: argparse.Namespace) -> None:
     # 1 ms instead of Python's default 5 ms: a frame that arrives mid-step waits less
     sys.setswitchinterval(1e-3)
     print(f"loading {', '.join(server.policies)} ...", flush=True)
-    server.warm_up()
 
     def listening() -> None:
         print(f"serving {PROTOCOL} on {server.url} (Ctrl-C stops)", flush=True)
 
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt  # SIGTERM stops the server as Ctrl-C does
+
+    signal.signal(signal.SIGTERM, stop)
     try:
         asyncio.run(server.serve_forever(listening))
     except KeyboardInterrupt:
@@ -121,6 +126,12 @@ def add_stream_commands(
     )
     serve.add_argument(
         "--max-sessions", type=positive_int, default=16, help="sessions at once (default 16)"
+    )
+    serve.add_argument(
+        "--workers",
+        type=int,
+        help="processes that refine the sessions (default: one per core; 0: threads of the "
+        "server's process, which share one core)",
     )
 
     stream = commands.add_parser("stream", help="clients of hoic serve")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import ipaddress
 import logging
+import os
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -21,7 +22,6 @@ from websockets.exceptions import ConnectionClosed
 from hoic.errors import ConfigError, HoicError
 from hoic.policy import Policy
 from hoic.refine import StreamingRefiner
-from hoic.scene.build import build_scene, home_state
 from hoic.stream.protocol import (
     OVERLOAD_POLICIES,
     Hello,
@@ -33,6 +33,7 @@ from hoic.stream.protocol import (
     parse_hello,
 )
 from hoic.stream.session import Send, Session, SessionSink
+from hoic.stream.workers import RemoteRefiner, WorkerPool, warm_up
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +55,8 @@ class ServeConfig:
             session's hello may choose its own.
         max_sessions: Sessions at once; one more is refused with an ``error``.
         max_message_bytes: The largest message accepted (a frame is about 1 kB).
+        workers: Worker processes that refine the sessions (`hoic.stream.workers`); None:
+            one per core; 0: threads of the server's own process (which share one core).
     """
 
     host: str = "127.0.0.1"
@@ -63,8 +66,11 @@ class ServeConfig:
     overload: str = "drop-oldest"
     max_sessions: int = 16
     max_message_bytes: int = 1 << 16
+    workers: int | None = None
 
     def __post_init__(self) -> None:
+        if self.workers is not None and self.workers < 0:
+            raise ConfigError(f"workers = {self.workers}; use a count >= 0 (0: no processes)")
         if self.overload not in OVERLOAD_POLICIES:
             raise ConfigError(f"overload = {self.overload!r}; use one of {OVERLOAD_POLICIES}")
         for name in ("queue_size", "max_sessions", "max_message_bytes"):
@@ -119,6 +125,8 @@ class StreamServer:
         self._thread: threading.Thread | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._stop: asyncio.Event | None = None
+        self._pool: WorkerPool | None = None
+        self._loaded = False
         self.port = self.config.port
 
     @property
@@ -127,20 +135,35 @@ class StreamServer:
         host = self.config.host
         return f"ws://{f'[{host}]' if ':' in host else host}:{self.port}"
 
-    def warm_up(self) -> None:
-        """Refines a few still frames with each policy, so that the compiled kernels are
-        loaded before the first session (else its first refined frames wait for them)."""
-        for policy in self.policies.values():
-            refiner = StreamingRefiner(policy, policy.object_name)
-            still = home_state(build_scene(policy.object_name))
-            for _ in range(refiner.warmup + refiner.lookahead + 2):
-                refiner.push(still)
+    def load(self) -> None:
+        """Starts the worker processes (each loads the policies and their compiled kernels),
+        or without workers loads the kernels here, so that the first session does not wait for
+        them. `serve_forever` calls it when it was not called before."""
+        if self._loaded:
+            return
+        count = self.config.workers
+        count = os.cpu_count() or 1 if count is None else count
+        if count:
+            self._pool = WorkerPool(self.policies, count)
+        else:
+            for policy in self.policies.values():
+                warm_up(policy)
+        self._loaded = True
 
     async def serve_forever(self, listening: Callable[[], None] | None = None) -> None:
         """Listens until `stop` (or the task is cancelled); calls `listening` once it
         listens."""
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
+        await asyncio.to_thread(self.load)
+        try:
+            await self._listen(listening)
+        finally:
+            if self._pool is not None:
+                self._pool.stop()
+                self._pool, self._loaded = None, False
+
+    async def _listen(self, listening: Callable[[], None] | None) -> None:
         config = self.config
         async with serve(
             self._handle,
@@ -235,6 +258,8 @@ class StreamServer:
             if session is not None:
                 session.close()
                 self.sessions.pop(session.name, None)
+                if isinstance(session.refiner, RemoteRefiner):
+                    await asyncio.to_thread(session.refiner.close)
 
     async def _open(self, hello: Hello) -> Session:
         if len(self.sessions) >= self.config.max_sessions:
@@ -254,12 +279,22 @@ class StreamServer:
                 f"stream one of {sorted(self.policies)}, or name the policy's object in "
                 "as_object for a scan of it",
             )
+        rate = policy.env_config.policy_frequency
+        if abs(hello.fps - rate) > 1e-6 * rate:
+            raise ProtocolError(
+                "fps", hello.fps, f"is not the policy's rate ({rate:g} Hz)", "resample to it"
+            )
         self._count += 1
         name = f"s{self._count}"
         config = self.config
-        session = await asyncio.to_thread(
-            Session, name, hello, policy, config.queue_size, config.overload
-        )
+        place = (hello.object_name, hello.hand_scale, hello.as_object)
+        if self._pool is None:
+            refiner: StreamingRefiner | RemoteRefiner = await asyncio.to_thread(
+                StreamingRefiner, policy, place[0], hand_scale=place[1], as_object=place[2]
+            )
+        else:
+            refiner = await asyncio.to_thread(self._pool.open, name, policy, *place)
+        session = Session(name, hello, policy, refiner, config.queue_size, config.overload)
         if self._sinks is not None:
             session.sink = self._sinks(name, hello)
         self.sessions[name] = session

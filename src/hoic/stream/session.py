@@ -19,10 +19,10 @@ from hoic.stream.protocol import (
     PROTOCOL,
     FrameMessage,
     Hello,
-    ProtocolError,
     error_message,
     refined_message,
 )
+from hoic.stream.workers import RemoteRefiner
 
 Send = Callable[[dict[str, Any]], Awaitable[None]]
 """Sends one message to the session's client."""
@@ -75,15 +75,13 @@ class Session:
         name: The session's id.
         hello: The client's hello.
         policy: The policy that refines it.
+        refiner: Its refiner: a `StreamingRefiner` of the policy, here or in a worker process
+            (`hoic.stream.workers.RemoteRefiner`).
         queue_size: Frames that may wait.
         overload: The policy where the hello names none.
 
     Attributes:
         sink: Gets every refined frame, or None.
-
-    Raises:
-        ProtocolError: The hello's rate is not the policy's.
-        ConfigError: The object is not the policy's (and not stood in for by ``as_object``).
     """
 
     def __init__(
@@ -91,21 +89,13 @@ class Session:
         name: str,
         hello: Hello,
         policy: Policy,
+        refiner: StreamingRefiner | RemoteRefiner,
         queue_size: int,
         overload: str,
     ) -> None:
         self.name = name
         self.hello = hello
-        self.refiner = StreamingRefiner(
-            policy, hello.object_name, hand_scale=hello.hand_scale, as_object=hello.as_object
-        )
-        if abs(hello.fps - self.refiner.fps) > 1e-6 * self.refiner.fps:
-            raise ProtocolError(
-                "fps",
-                hello.fps,
-                f"is not the policy's rate ({self.refiner.fps:g} Hz)",
-                "resample the tracker's frames to it",
-            )
+        self.refiner = refiner
         self.policy = policy
         self.overload = hello.overload or overload
         self.queue_size = queue_size
