@@ -292,6 +292,61 @@ def _render(args: argparse.Namespace) -> None:
     print(f"wrote {path}")
 
 
+_VIEW_ERRORS = {
+    "tip_err_mm": "fingertip error (mm)",
+    "obj_pos_err_mm": "object position error (mm)",
+    "obj_rot_err_deg": "object rotation error (deg)",
+    "penetration_mm": "penetration (mm)",
+}
+"""The per-frame metrics (`hoic.evaluate.metrics.FrameMetrics`) that `hoic view` lists."""
+
+
+def _view(args: argparse.Namespace) -> None:
+    import dataclasses
+    import threading
+
+    import numpy as np
+
+    from hoic.data import load_sequence
+    from hoic.data.sequence import POSE_FIELDS
+    from hoic.evaluate.metrics import MetricsConfig, evaluate_sequence, ground_truth_of
+    from hoic.render.view import Viewer
+
+    # every file is read and checked before the server starts
+    sequences = {path: load_sequence(path) for path in dict.fromkeys(args.files)}
+    truths = {
+        path: ground_truth_of(s)
+        for path, s in sequences.items()
+        if all(name in s.gt for name in POSE_FIELDS)
+    }
+    stems = [path.stem for path in sequences]
+    with Viewer(args.host, args.port) as viewer:
+        for path, sequence in sequences.items():
+            # a refinement carries no truth: its input's, where one of the files is its input
+            truth = truths.get(path) or next(
+                (
+                    t
+                    for t in truths.values()
+                    if t.object == sequence.object and t.num_frames == sequence.num_frames
+                ),
+                None,
+            )
+            frames = evaluate_sequence(sequence, truth, MetricsConfig(render_iou=False)).frames
+            errors = {
+                label: getattr(frames, key)
+                for key, label in _VIEW_ERRORS.items()
+                if np.isfinite(getattr(frames, key)).any()
+            }
+            name = path.stem if stems.count(path.stem) == 1 else str(path)
+            viewer.add_sequence(name, dataclasses.replace(sequence, gt={}), truth, errors)
+        count = f"{len(sequences)} sequence{'' if len(sequences) == 1 else 's'}"
+        try:
+            print(f"viewing {count} at {viewer.url} (Ctrl-C stops)", flush=True)
+            threading.Event().wait()
+        except KeyboardInterrupt:
+            print("stopped")
+
+
 def _train(args: argparse.Namespace) -> None:
     from dataclasses import replace
 
@@ -647,6 +702,29 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     render.add_argument("--width", type=positive_int, default=640, help="panel width (px)")
     render.add_argument("--height", type=positive_int, default=480, help="panel height (px)")
+
+    view = add(
+        commands,
+        "view",
+        _view,
+        "view sequences in the browser (3-D): input, refinement and ground truth, a timeline, "
+        "contacts, forces and per-frame errors; serves until Ctrl-C",
+    )
+    view.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        help="sequence .npz files (an input with gt_* fields and its refinements share the "
+        "input's ground truth)",
+    )
+    view.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to serve on (default 127.0.0.1, this machine only; 0.0.0.0 for others)",
+    )
+    view.add_argument(
+        "--port", type=int, default=8080, help="port (default 8080; the next free one if taken)"
+    )
 
     training = add(commands, "train", _train, "train an imitation policy with PPO")
     training.add_argument("--object", required=True, help="object name")

@@ -120,7 +120,8 @@ def evaluate_refinement(
 ) -> EvaluationResult:
     """Evaluates a refinement against its kinematic input (and the baselines) and writes the
     report: ``table.md``, ``table.csv``, ``metrics.json``, ``frames.png`` and, with
-    `config.video`, ``compare.mp4`` (input and refinement side by side). Where the input lost
+    `config.video`, ``compare.mp4`` (input and refinement side by side, the truth as a ghost,
+    `hoic.render.video.COMPARE_VIDEO`). Where the input lost
     frames, ``table.md`` and ``metrics.json`` (keys ``valid_frames``, ``lost_frames``) also
     give the metrics over its valid and over its lost frames.
 
@@ -174,7 +175,7 @@ def evaluate_refinement(
         ),
     ]
     if config.video:
-        from hoic.render.video import render_comparison
+        from hoic.render.video import COMPARE_VIDEO, render_comparison
 
         _stage(config, "compare.mp4")
         files.append(
@@ -182,7 +183,9 @@ def evaluate_refinement(
                 [kinematic, refined],
                 out / "compare.mp4",
                 ["input", "hoic"],
+                config=COMPARE_VIDEO,
                 progress=config.progress,
+                truth=truth,
             )
         )
     return EvaluationResult(table, evaluations, sequences, files)

@@ -53,11 +53,12 @@ class Ghost:
     Attributes:
         scene: A scene of the same object as the rendered one (the hand may have another
             scale); its current `data` is drawn.
-        rgba: Colour and opacity (0–1 each) of every ghost geom.
+        rgba: Colour and opacity (0–1 each) of every ghost geom; None keeps each geom's own
+            colour and opacity (a scene painted with `hoic.render.palette.paint`).
     """
 
     scene: Scene
-    rgba: tuple[float, float, float, float]
+    rgba: tuple[float, float, float, float] | None
 
 
 def _check_ghost(scene: Scene, ghost: Ghost) -> None:
@@ -142,8 +143,9 @@ class SceneRenderer:
                 mujoco.mjtCatBit.mjCAT_DYNAMIC,
                 mjv_scene,
             )
-            for k in range(first, mjv_scene.ngeom):
-                mjv_scene.geoms[k].rgba[:] = ghost.rgba
+            if ghost.rgba is not None:
+                for k in range(first, mjv_scene.ngeom):
+                    mjv_scene.geoms[k].rgba[:] = ghost.rgba
         mjv_scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         return self._renderer.render(out=out)
 

@@ -33,6 +33,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
+from scipy.ndimage import uniform_filter1d
 
 from hoic.config import HandConfig, SceneConfig
 from hoic.data.io import load_sequence
@@ -40,6 +41,8 @@ from hoic.data.sequence import Sequence
 from hoic.errors import ConfigError, RenderError, SequenceError
 from hoic.io_utils import atomic_path
 from hoic.render.offscreen import Ghost, SceneRenderer, orbit_camera, save_png, scene_with_camera
+from hoic.render.palette import ROLE_COLOURS, Role, paint, role_of
+from hoic.rotations import quat_to_matrix
 from hoic.scene import Scene, build_scene, frame_state, set_state
 from hoic.scene.build import camera_intrinsics
 
@@ -71,12 +74,22 @@ class View(enum.Enum):
     Attributes:
         CAMERA: The sequence's tracker camera.
         SIDE: An orbit camera beside the scene, looking at the object.
-        BOTH: Both, one row of panels each.
+        GRASP: A camera beside the grasp that follows the hand: it looks at the midpoint of
+            palm and object from the palm's side and below its grasping side
+            (`GRASP_DIRECTION_PALM`), where the fingers' contacts with the object are seen in
+            profile; its direction is smoothed over `RenderConfig.grasp_smoothing`.
+        BOTH: `CAMERA` and `SIDE`, one row of panels each.
     """
 
     CAMERA = "camera"
     SIDE = "side"
+    GRASP = "grasp"
     BOTH = "both"
+
+
+GRASP_DIRECTION_PALM = np.array([-1.0, 0.0, -0.6]) / math.hypot(1.0, 0.6)
+"""Where the `View.GRASP` camera stands, as a unit direction from its target in the palm frame
+(fingers along +y, the grasping side facing −z): beside the palm, 31° below it."""
 
 
 class Layout(enum.Enum):
@@ -98,7 +111,7 @@ class RenderConfig:
     Attributes:
         width: Width of one panel (px); even for videos (H.264 in yuv420p).
         height: Height of one panel (px); even for videos.
-        view: Which cameras the panels show.
+        view: Which cameras the panels show: a view, or several, one row of panels each.
         layout: How several sequences share a frame.
         fps: Frame rate of the video (Hz); one video frame per sequence frame.
         annotate: Whether panels carry their labels, frame number and time.
@@ -107,11 +120,14 @@ class RenderConfig:
         side_azimuth: Azimuth of the side camera (degrees, MuJoCo's convention: 90 looks along
             world +y like the tracker camera).
         side_elevation: Elevation of the side camera (degrees, < 0 looks down).
+        grasp_distance: Distance of the grasp camera from its target (m).
+        grasp_smoothing: Time over which the grasp camera's direction and target are averaged
+            (s), so that it follows the hand without its jitter.
     """
 
     width: int = 640
     height: int = 480
-    view: View = View.CAMERA
+    view: View | tuple[View, ...] = View.CAMERA
     layout: Layout = Layout.SIDE_BY_SIDE
     fps: float = 30.0
     annotate: bool = True
@@ -119,16 +135,24 @@ class RenderConfig:
     side_distance: float = 0.6
     side_azimuth: float = 145.0
     side_elevation: float = -20.0
+    grasp_distance: float = 0.35
+    grasp_smoothing: float = 1.0
 
     def __post_init__(self) -> None:
+        views = self.view if isinstance(self.view, tuple) else (self.view,)
         checks = {
             "width": (self.width >= 16, "use at least 16 px"),
             "height": (self.height >= 16, "use at least 16 px"),
-            "view": (isinstance(self.view, View), "use a hoic.render.video.View member"),
+            "view": (
+                bool(views) and all(isinstance(v, View) for v in views),
+                "use a hoic.render.video.View member or a tuple of them",
+            ),
             "layout": (isinstance(self.layout, Layout), "use a hoic.render.video.Layout member"),
             "fps": (math.isfinite(self.fps) and self.fps > 0.0, "use a positive frame rate"),
             "ghost_alpha": (0.0 < self.ghost_alpha <= 1.0, "use an opacity in (0, 1]"),
             "side_distance": (self.side_distance > 0.0, "use a positive distance in m"),
+            "grasp_distance": (self.grasp_distance > 0.0, "use a positive distance in m"),
+            "grasp_smoothing": (self.grasp_smoothing >= 0.0, "use a time ≥ 0 in s"),
         }
         for name, (ok, fix) in checks.items():
             if not ok:
@@ -136,8 +160,41 @@ class RenderConfig:
 
     @property
     def views(self) -> tuple[View, ...]:
-        """The views drawn, one row of panels each: `CAMERA` and/or `SIDE`."""
-        return (View.CAMERA, View.SIDE) if self.view is View.BOTH else (self.view,)
+        """The views drawn, one row of panels each (`BOTH` counts as `CAMERA`, `SIDE`)."""
+        views = self.view if isinstance(self.view, tuple) else (self.view,)
+        return tuple(v for view in views for v in _BOTH.get(view, (view,)))
+
+
+_BOTH = {View.BOTH: (View.CAMERA, View.SIDE)}
+
+COMPARE_VIDEO = RenderConfig(width=480, height=360, view=(View.GRASP, View.CAMERA))
+"""The settings of an evaluation's ``compare.mp4``: the grasp camera, where the fingers'
+contacts are seen, above the tracker camera, at 480 × 360 px a panel."""
+
+
+def grasp_track(
+    sequence: Sequence, frames: range, config: RenderConfig
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Where the `View.GRASP` camera looks from, per frame of `frames` of a sequence.
+
+    Returns:
+        The target (len(frames), 3), m, world: the midpoint of palm and object origins; the
+        azimuth and elevation (len(frames),), degrees, MuJoCo's free-camera convention, of a
+        camera that stands along `GRASP_DIRECTION_PALM` turned by the palm's orientation. Both
+        are averaged over `RenderConfig.grasp_smoothing` (edges: the nearest frame repeated).
+    """
+    span = slice(frames.start, frames.stop)
+    rotation = quat_to_matrix(sequence.hand_root_quat[span])
+    direction = rotation @ GRASP_DIRECTION_PALM
+    target = 0.5 * (sequence.hand_root_pos[span] + sequence.obj_pos[span])
+    window = max(1, round(config.grasp_smoothing * sequence.fps))
+    direction = uniform_filter1d(direction, window, axis=0, mode="nearest")
+    target = uniform_filter1d(target, window, axis=0, mode="nearest")
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    # The camera looks along −direction; elevations near ±90° would spin the free camera.
+    azimuth = np.degrees(np.arctan2(-direction[:, 1], -direction[:, 0]))
+    elevation = np.clip(np.degrees(np.arcsin(np.clip(-direction[:, 2], -1, 1))), -80, 80)
+    return target, azimuth, elevation
 
 
 def parse_frame_range(text: str) -> tuple[int, int]:
@@ -272,6 +329,25 @@ def _frame_range(inputs: list[_Input], frames: tuple[int, int] | None) -> range:
     return range(start, stop)
 
 
+def _check_truth(truth: Sequence | None, inputs: list[_Input], frames: range) -> None:
+    """Checks that the truth is of the inputs' object and holds their frames."""
+    if truth is None:
+        return
+    first = inputs[0]
+    if truth.object != first.sequence.object:
+        raise SequenceError(
+            "object",
+            f"the truth is of {truth.object!r} but {first.name} of {first.sequence.object!r}",
+            "draw the truth of the rendered sequences",
+        )
+    if truth.num_frames < frames.stop:
+        raise SequenceError(
+            "frames",
+            f"the truth has {truth.num_frames} frames, fewer than the {frames.stop} drawn",
+            "draw the truth of the rendered sequences",
+        )
+
+
 @dataclass(frozen=True)
 class _Panel:
     """One panel: which renderer draws it, through which camera, under which label lines."""
@@ -290,24 +366,43 @@ class _Compositor:
     """Poses every scene at a frame and draws the panels of that frame.
 
     The panels form a grid of `rows` (one per view) × `columns` (one per sequence side by side,
-    one in the ghost layout). Scenes and renderers are made once; `close()` releases them.
+    one in the ghost layout). Each sequence is drawn in its role's colours
+    (`hoic.render.palette`), the truth, when given, as a translucent ghost in every panel.
+    Scenes and renderers are made once; `close()` releases them.
     """
 
-    def __init__(self, inputs: list[_Input], config: RenderConfig, frames: range) -> None:
+    def __init__(
+        self, inputs: list[_Input], config: RenderConfig, frames: range, truth: Sequence | None
+    ) -> None:
         self._inputs = inputs
         self._config = config
+        self._frames = frames
+        self._truth = truth
         self._font = ImageFont.load_default()
         self._scenes = [sequence_scene(i.sequence, config.width, config.height) for i in inputs]
+        for item, scene in zip(inputs, self._scenes, strict=True):
+            paint(scene, role_of(item.sequence))
+        truth_ghosts: list[Ghost] = []
+        truth_legend: list[tuple[str, tuple[int, int, int]]] = []
+        if truth is not None:
+            self._truth_scene = sequence_scene(truth, config.width, config.height)
+            paint(self._truth_scene, Role.TRUTH)
+            truth_ghosts = [Ghost(self._truth_scene, None)]
+            truth_legend = [("truth (ghost)", ROLE_COLOURS[Role.TRUTH].rgb255("hand"))]
         self._stack = contextlib.ExitStack()
-        target = inputs[0].sequence.obj_pos[frames.start : frames.stop].mean(axis=0)
+        first = inputs[0].sequence
+        target = first.obj_pos[frames.start : frames.stop].mean(axis=0)
         side = orbit_camera(
             target, config.side_distance, config.side_azimuth, config.side_elevation
         )
-        cameras = {View.CAMERA: None, View.SIDE: side}
+        self._grasp = orbit_camera(target, config.grasp_distance, 0.0, 0.0)
+        self._grasp_track = grasp_track(first, frames, config)
+        cameras = {View.CAMERA: None, View.SIDE: side, View.GRASP: self._grasp}
         views = config.views
 
-        def titled(text: str, view: View) -> str:
-            return f"{text} ({view.value})" if len(views) > 1 else text
+        def titled(item: _Input, view: View) -> tuple[str, tuple[int, int, int]]:
+            text = f"{item.label} ({view.value})" if len(views) > 1 else item.label
+            return text, ROLE_COLOURS[role_of(item.sequence)].rgb255("hand")
 
         self.panels: list[_Panel] = []
         try:
@@ -317,16 +412,20 @@ class _Compositor:
                     Ghost(scene, (*colour, config.ghost_alpha))
                     for scene, colour in zip(self._scenes[1:], colours, strict=True)
                 ]
-                renderer = self._stack.enter_context(SceneRenderer(self._scenes[0], ghosts))
+                renderer = self._stack.enter_context(
+                    SceneRenderer(self._scenes[0], [*ghosts, *truth_ghosts])
+                )
                 legend = [(i.label, _rgb255(c)) for i, c in zip(inputs[1:], colours, strict=True)]
                 for view in views:
-                    lines = ((titled(inputs[0].label, view), _TEXT_RGB), *legend)
+                    lines = (titled(inputs[0], view), *legend, *truth_legend)
                     self.panels.append(_Panel(renderer, cameras[view], lines))
             else:
-                renderers = [self._stack.enter_context(SceneRenderer(s)) for s in self._scenes]
+                renderers = [
+                    self._stack.enter_context(SceneRenderer(s, truth_ghosts)) for s in self._scenes
+                ]
                 for view in views:
                     for item, renderer in zip(inputs, renderers, strict=True):
-                        lines = ((titled(item.label, view), _TEXT_RGB),)
+                        lines = (titled(item, view), *truth_legend)
                         self.panels.append(_Panel(renderer, cameras[view], lines))
         except BaseException:
             self._stack.close()
@@ -335,9 +434,15 @@ class _Compositor:
         self.columns = len(self.panels) // self.rows
 
     def pose(self, t: int) -> None:
-        """Puts every scene in frame `t` of its sequence."""
+        """Puts every scene in frame `t` of its sequence, and the grasp camera at its place."""
         for item, scene in zip(self._inputs, self._scenes, strict=True):
             set_state(scene, frame_state(item.sequence, t))
+        if self._truth is not None:
+            set_state(self._truth_scene, frame_state(self._truth, t))
+        target, azimuth, elevation = self._grasp_track
+        k = t - self._frames.start
+        self._grasp.lookat[:] = target[k]
+        self._grasp.azimuth, self._grasp.elevation = azimuth[k], elevation[k]
 
     def draw(self, panel: _Panel, t: int, out: NDArray[np.uint8]) -> None:
         """Renders `panel` (posed at frame `t`) into `out`, (height, width, 3) RGB."""
@@ -417,6 +522,7 @@ def render_comparison(
     frames: tuple[int, int] | None = None,
     config: RenderConfig | None = None,
     progress: bool = False,
+    truth: Sequence | None = None,
 ) -> Path:
     """Renders sequences of one object into an H.264 mp4 video, written atomically.
 
@@ -429,6 +535,9 @@ def render_comparison(
             length.
         config: Panel size, views, layout; `RenderConfig()` when None.
         progress: Whether to show a progress bar.
+        truth: The ground truth (a sequence whose pose fields are the truth, e.g.
+            `hoic.evaluate.metrics.ground_truth_of(input)`), drawn as a translucent ghost in
+            every panel; none when None.
 
     Returns:
         The path written. The video has b − a frames of (rows · height) × (columns · width)
@@ -436,8 +545,8 @@ def render_comparison(
 
     Raises:
         ConfigError: If the panel size is odd, or labels do not match the sequences.
-        SequenceError: If a file cannot be read, the sequences are of different objects or
-            frame rates, or the frames are not common to all of them.
+        SequenceError: If a file cannot be read, the sequences (or the truth) are of different
+            objects or frame rates, or the frames are not common to all of them.
         RenderError: If no OpenGL context can be made or imageio-ffmpeg is missing.
     """
     from tqdm import tqdm
@@ -450,7 +559,8 @@ def render_comparison(
         )
     inputs = _inputs(sequences, labels)
     span = _frame_range(inputs, frames)
-    with _Compositor(inputs, config, span) as compositor, atomic_path(out) as tmp:
+    _check_truth(truth, inputs, span)
+    with _Compositor(inputs, config, span, truth) as compositor, atomic_path(out) as tmp:
         height, width = config.height, config.width
         rows, columns = compositor.rows, compositor.columns
         canvas = np.zeros((rows * height, columns * width, 3), dtype=np.uint8)
@@ -485,6 +595,7 @@ def render_strip(
     frames: tuple[int, int] | None = None,
     count: int = 5,
     config: RenderConfig | None = None,
+    truth: Sequence | None = None,
 ) -> Path:
     """Renders a still strip of sequences of one object into a PNG file, written atomically.
 
@@ -499,6 +610,7 @@ def render_strip(
             length.
         count: Number of frames sampled from the range (≥ 1).
         config: Panel size, views, layout; `RenderConfig()` when None (`fps` is unused).
+        truth: The ground truth, drawn as a ghost in every panel, as in `render_comparison`.
 
     Returns:
         The path written: an image of (panels · height) × (frames · width) px.
@@ -513,8 +625,9 @@ def render_strip(
         raise ConfigError(f"count = {count!r}; a strip needs at least 1 frame")
     inputs = _inputs(sequences, labels)
     span = _frame_range(inputs, frames)
+    _check_truth(truth, inputs, span)
     picks = strip_frames(span, count)
-    with _Compositor(inputs, config, span) as compositor:
+    with _Compositor(inputs, config, span, truth) as compositor:
         panels = compositor.panels
         strip = np.zeros((len(panels) * config.height, len(picks) * config.width, 3), np.uint8)
         for column, t in enumerate(picks):
