@@ -1,7 +1,7 @@
 #!/usr/bin/env sh
 # The light install: `pip install .` alone (no extras) into a fresh virtual environment must
-# refine a bundled sequence with a shipped policy and evaluate it, without PyTorch, and a
-# command that needs an extra must name it. Prints the install's time and size.
+# refine a bundled sequence with a shipped policy, evaluate it and serve it in the browser
+# viewer, without PyTorch, and a command that needs an extra must name it. Prints the install's time and size.
 set -eu
 cd "$(dirname "$0")/.."
 PYTHON="${PYTHON:-python3}"
@@ -27,9 +27,18 @@ run "$BIN/hoic" refine --policy box --input "$INPUT" --out "$WORK/refined.npz"
 run "$BIN/hoic" evaluate --input "$INPUT" --refined "$WORK/refined.npz" --out "$WORK/report"
 grep -q "| metric | input | hoic |" "$WORK/out.txt"
 test -s "$WORK/report/compare.mp4"
+# the core install views: the browser viewer serves its page
+run "$BIN/python" -c "
+import urllib.request
+from hoic.data import load_sequence
+from hoic.render.view import Viewer
+with Viewer(port=0) as viewer:
+    viewer.add_sequence('box', load_sequence('$INPUT'))
+    assert b'<html' in urllib.request.urlopen(viewer.url, timeout=30).read()
+"
 if "$BIN/hoic" train --object box --data "$WORK" --out "$WORK/run" 2> "$WORK/train.txt"; then
   echo "error: hoic train ran without the train extra" >&2
   exit 1
 fi
 grep -q "pip install 'hoic\[train\]'" "$WORK/train.txt" || { cat "$WORK/train.txt" >&2; exit 1; }
-echo "light install: refine and evaluate ran without PyTorch; hoic train names its extra"
+echo "light install: refine, evaluate and view ran without PyTorch; hoic train names its extra"

@@ -65,7 +65,8 @@ def test_every_metric_for_every_column(
     assert "| metric | input | smoothing | pd_only | hoic |" in markdown
     assert (tmp_path / "report" / "frames.png").stat().st_size > 10_000
     video = iio.imread(tmp_path / "report" / "compare.mp4")
-    assert video.shape == (FRAMES, 480, 1280, 3)  # input and refinement side by side
+    # input and refinement side by side (480 × 360 px each), the grasp view over the camera's
+    assert video.shape == (FRAMES, 720, 960, 3)
     assert set(result.sequences) == {"input", "smoothing", "pd_only", "hoic"}
 
 

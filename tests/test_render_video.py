@@ -15,15 +15,17 @@ from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import ConfigError, SequenceError
 from hoic.render.video import (
+    GRASP_DIRECTION_PALM,
     Layout,
     RenderConfig,
+    grasp_track,
     parse_frame_range,
     render_comparison,
     render_strip,
     sequence_scene,
     strip_frames,
 )
-from hoic.rotations import quat_from_axis_angle, quat_to_matrix
+from hoic.rotations import quat_from_axis_angle, quat_multiply, quat_to_matrix
 
 pytestmark = pytest.mark.render
 
@@ -243,3 +245,68 @@ def test_cli_render_reports_bad_input(box, tmp_path, capsys):
     error = capsys.readouterr().err
     assert "frames" in error and "12 frames" in error
     assert main(["render", "--input", str(first), "--out", out, "--frames", "x"]) == 2
+
+
+def _hand_silhouette(sequence, t: int) -> np.ndarray:
+    """Mask (HEIGHT, WIDTH) of the pixels where the hand is the nearest surface in frame t."""
+    from hoic.scene import frame_state, set_state
+
+    scene = sequence_scene(sequence, WIDTH, HEIGHT)
+    set_state(scene, frame_state(sequence, t))
+    with mujoco.Renderer(scene.model, height=HEIGHT, width=WIDTH) as renderer:
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(scene.data, camera=scene.index.camera)
+        seg = renderer.render()
+    return np.isin(seg[..., 0], scene.index.hand_geoms) & (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)
+
+
+def test_input_and_refinement_have_their_roles_colours(box, tmp_path):
+    refined = dataclasses.replace(box, meta={**box.meta, "refinement": {}})
+    config = RenderConfig(width=WIDTH, height=HEIGHT, annotate=False)
+    strip = np.asarray(
+        Image.open(render_strip([box, refined], tmp_path / "s.png", count=1, config=config))
+    ).astype(int)
+    hand = _hand_silhouette(box, 0) & ~_grow(~_hand_silhouette(box, 0), 1)  # no edge pixels
+    input_rgb = np.median(strip[:HEIGHT][hand], axis=0)
+    refined_rgb = np.median(strip[HEIGHT:][hand], axis=0)
+    assert input_rgb[0] > input_rgb[1] > input_rgb[2]  # orange
+    assert refined_rgb[2] > refined_rgb[1] > refined_rgb[0]  # blue
+
+
+def test_truth_is_drawn_as_a_green_ghost(box, moved, tmp_path):
+    config = RenderConfig(width=WIDTH, height=HEIGHT, annotate=False)
+    alone = np.asarray(Image.open(render_strip([box], tmp_path / "a.png", count=1, config=config)))
+    ghosted = np.asarray(
+        Image.open(render_strip([box], tmp_path / "b.png", count=1, config=config, truth=moved))
+    )
+    first = _grow(_dynamic_silhouette(box, 0), 1)
+    changed = np.any(ghosted != alone, axis=-1)
+    assert not changed[~(first | _grow(_dynamic_silhouette(moved, 0), 2))].any()
+    only_truth = _dynamic_silhouette(moved, 0) & ~_grow(first, 2)
+    assert only_truth.sum() > 50
+    greenness = [i[only_truth, 1].astype(int) - i[only_truth, 0] for i in (alone, ghosted)]
+    assert (greenness[1] > greenness[0]).mean() > 0.95
+    with pytest.raises(SequenceError, match="truth has 5 frames"):
+        render_strip([box], tmp_path / "c.png", config=config, truth=moved.slice_frames(0, 5))
+
+
+def test_grasp_camera_stands_beside_the_palm_and_turns_with_it(box):
+    still = dataclasses.replace(
+        box,
+        hand_root_quat=np.repeat(box.hand_root_quat[:1], box.num_frames, axis=0),
+    )
+    turn = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(40.0))
+    turned = dataclasses.replace(still, hand_root_quat=quat_multiply(turn, still.hand_root_quat))
+    config = RenderConfig(grasp_smoothing=0.0)  # each frame's own palm and target
+    frames = range(0, box.num_frames)
+    looks = []
+    for sequence in (still, turned):
+        target, azimuth, elevation = grasp_track(sequence, frames, config)
+        az, el = np.radians(azimuth), np.radians(elevation)
+        forward = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1)
+        looks.append(-forward)  # from the target towards the camera
+        np.testing.assert_allclose(target, 0.5 * (sequence.hand_root_pos + sequence.obj_pos))
+    palm = quat_to_matrix(still.hand_root_quat[0])
+    np.testing.assert_allclose(looks[0] @ palm, np.tile(GRASP_DIRECTION_PALM, (12, 1)), atol=1e-6)
+    turn_matrix = quat_to_matrix(turn)
+    np.testing.assert_allclose(looks[1], looks[0] @ turn_matrix.T, atol=1e-6)

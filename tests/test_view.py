@@ -146,7 +146,9 @@ def test_scrubbing_draws_the_frame_and_its_numbers(box):
     errors = {"fingertip error (mm)": np.arange(box.num_frames) * 1.5}
     with Viewer(port=0) as viewer:
         viewer.add_sequence("box", box, truth=truth, errors=errors)
-        viewer._frame.value = 12
+        with pytest.raises(ConfigError, match="frame 40"):
+            viewer.show_frame(40)
+        viewer.show_frame(12)
         assert "**frame 12**" in viewer._info.content
         assert "fingertip error (mm): 18.0" in viewer._info.content
         # the drawn meshes are MuJoCo's pose of frame 12

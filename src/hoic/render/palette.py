@@ -60,7 +60,7 @@ class RoleColours:
 ROLE_COLOURS: dict[Role, RoleColours] = {
     Role.INPUT: RoleColours(hand=(0.98, 0.66, 0.30), object=(0.62, 0.22, 0.05), opacity=1.0),
     Role.REFINED: RoleColours(hand=(0.45, 0.68, 1.00), object=(0.08, 0.22, 0.62), opacity=1.0),
-    Role.TRUTH: RoleColours(hand=(0.45, 0.92, 0.45), object=(0.05, 0.50, 0.15), opacity=0.3),
+    Role.TRUTH: RoleColours(hand=(0.45, 0.92, 0.45), object=(0.05, 0.50, 0.15), opacity=0.2),
 }
 """The colours of each role: orange the input, blue the refinement, green the truth's ghost."""
 

@@ -348,6 +348,17 @@ class Viewer:
             )
             self._place_entries()
 
+    def show_frame(self, t: int) -> None:
+        """Moves the sequences' timeline to frame `t` (as its slider does) and draws it.
+
+        Raises:
+            ConfigError: If `t` is outside the timeline (0 to the longest sequence's last frame).
+        """
+        last = int(self._frame.max) if self._entries else -1
+        if not 0 <= t <= last:
+            raise ConfigError(f"frame {t!r} is not on the timeline; choose 0 ≤ t ≤ {last}")
+        self._frame.value = t
+
     def live_session(self, session_id: str, object_name: str, hand_scale: float) -> LiveSession:
         """Starts showing a live session: a tracker's frames and their refinement.
 
