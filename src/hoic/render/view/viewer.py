@@ -269,6 +269,7 @@ class Viewer:
         self._lock = threading.RLock()
         self._entries: list[_Entry] = []
         self._sessions: dict[str, LiveSession] = {}
+        self._sessions_opened = 0
         self._camera_target: FloatArray | None = None
         self._side_axis = np.array([1.0, 0.0, 0.0])
         self._closed = threading.Event()
@@ -322,12 +323,12 @@ class Viewer:
             SequenceError: If the truth or an error curve does not match the sequence.
             AssetError: If the object is unknown.
         """
-        if any(entry.name == name for entry in self._entries):
-            raise ConfigError(f"sequence name {name!r} is taken; give each sequence its own")
         if truth is not None:
             _check_truth(name, sequence, truth)
         checked = _check_errors(name, sequence, errors or {})
         with self._lock:
+            if any(entry.name == name for entry in self._entries):
+                raise ConfigError(f"sequence name {name!r} is taken; give each sequence its own")
             slot = len(self._entries)
             root = f"/sequences/{slot}"
             frame = self._server.scene.add_frame(root, show_axes=False)
@@ -376,7 +377,9 @@ class Viewer:
                 raise ConfigError(
                     f"session {session_id!r} is open; close it first or use another id"
                 )
-            session = LiveSession(self, session_id, object_name, hand_scale)
+            root = f"/live/{self._sessions_opened}_{session_id}"
+            session = LiveSession(self, root, session_id, object_name, hand_scale)
+            self._sessions_opened += 1
             self._sessions[session_id] = session
             return session
 
@@ -553,14 +556,15 @@ class LiveSession:
     sessions one after another keeps showing only the open ones.
     """
 
-    def __init__(self, viewer: Viewer, session_id: str, object_name: str, hand_scale: float):
+    def __init__(
+        self, viewer: Viewer, root: str, session_id: str, object_name: str, hand_scale: float
+    ) -> None:
         self.session_id = session_id
         self._viewer = viewer
         self._lock = threading.Lock()
         self._history = _History()
         self._last_draw = 0.0
         server = viewer.server
-        root = f"/live/{len(viewer._sessions)}_{session_id}"
         self._root = server.scene.add_frame(root, show_axes=False)
         self._tracked = _Pose(
             server, f"{root}/tracked", PosedScene(object_name, hand_scale), Role.INPUT
