@@ -150,3 +150,53 @@ def test_hoic_view_serves_a_bundled_file(tmp_path):
     greenish = (green > red + 30) & (green > blue + 30)
     assert near_hand.sum() > 500
     assert greenish.sum() > 200
+
+
+def test_a_served_session_is_drawn_live(tmp_path):
+    """`hoic serve --view`'s set-up: a streaming server whose sessions feed the viewer; the
+    newest refined frame of a running session is drawn where its hand and object project."""
+    from hoic.policy import Policy
+    from hoic.policy.bundled_policies import bundled_policy_path
+    from hoic.stream import Client, ServeConfig, StreamServer
+    from hoic.stream.protocol import parse_refined
+
+    clip = load_sequence(bundled_sequences("box")[0]).slice_frames(0, 90)
+    policy = Policy.load(bundled_policy_path("box"))
+    with Viewer(port=0) as viewer:
+
+        def sinks(name, hello):
+            return viewer.live_session(name, hello.object_name, hello.hand_scale)
+
+        config = ServeConfig(port=0, workers=0)
+        with StreamServer([policy], config, sinks).start() as server, Client(server.url) as client:
+            welcome = client.open("box", clip.fps, clip.hand_scale)
+            refined = []
+            for t in range(clip.num_frames):
+                client.send(frame_state(clip, t), t)
+                refined += [m for m in client.poll() if m["type"] == "refined"]
+            while len(refined) < clip.num_frames - welcome["lookahead"]:
+                message = client.receive(30)
+                refined += [message] if message["type"] == "refined" else []
+            newest = parse_refined(refined[-1])
+            session = server.sessions[welcome["session"]].sink
+            deadline = time.monotonic() + 20
+            while session.shown != newest.index and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert session.shown == newest.index
+            with chromium_page(viewer.url, WIDTH, HEIGHT) as page:
+                camera = _client_camera(viewer)
+                drawn = _png(settled_screenshot(page, tmp_path / "live.png"))
+                viewer.server.scene.get_handle_by_name(
+                    f"/live/0_{welcome['session']}"
+                ).visible = False
+                empty = _png(settled_screenshot(page, tmp_path / "live_empty.png"))
+            client.close_session()
+    posed = PosedScene("box", clip.hand_scale)
+    for part, least in (("hand", 100), ("object", 30)):
+        uv = _project(_surface_points(posed, newest.state, part), camera)
+        pixels = np.unique(np.floor(uv).astype(int), axis=0)
+        inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < WIDTH) & (pixels[:, 1] >= 0)
+        pixels = pixels[inside & (pixels[:, 1] < HEIGHT)]
+        assert len(pixels) > least
+        change = np.abs(drawn[pixels[:, 1], pixels[:, 0]] - empty[pixels[:, 1], pixels[:, 0]])
+        assert (change.max(1) > 30).mean() > 0.6, part

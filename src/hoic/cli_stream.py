@@ -8,8 +8,13 @@ import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hoic.cli_args import check_output, positive_int
+
+if TYPE_CHECKING:
+    from hoic.render.view import LiveSession
+    from hoic.stream.protocol import Hello
 
 BUNDLED = ("box", "bottle", "banana")
 
@@ -29,7 +34,17 @@ def _serve(args: argparse.Namespace) -> None:
         workers=args.workers,
     )
     policies = [Policy.load(resolve_policy(spec)) for spec in args.policy or BUNDLED]
-    server = StreamServer(policies, config)
+    viewer = None
+    if args.view is not None:
+        from hoic.render.view import Viewer
+
+        viewer = Viewer(host=args.host, port=args.view)
+        print(f"live view of the sessions at {viewer.url}", flush=True)
+
+        def sinks(name: str, hello: Hello) -> LiveSession:
+            return viewer.live_session(name, hello.object_name, hello.hand_scale)
+
+    server = StreamServer(policies, config, sinks if viewer is not None else None)
     # the sessions' refinement threads hand the interpreter to the network thread within
     # 1 ms instead of Python's default 5 ms: a frame that arrives mid-step waits less
     sys.setswitchinterval(1e-3)
@@ -46,6 +61,9 @@ def _serve(args: argparse.Namespace) -> None:
         asyncio.run(server.serve_forever(listening))
     except KeyboardInterrupt:
         print("stopped")
+    finally:
+        if viewer is not None:
+            viewer.close()
 
 
 def _replay(args: argparse.Namespace) -> None:
@@ -126,6 +144,12 @@ def add_stream_commands(
     )
     serve.add_argument(
         "--max-sessions", type=positive_int, default=16, help="sessions at once (default 16)"
+    )
+    serve.add_argument(
+        "--view",
+        type=int,
+        metavar="PORT",
+        help="also serve a live 3-D view of the sessions in the browser on this port (on --host)",
     )
     serve.add_argument(
         "--workers",

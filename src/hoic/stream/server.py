@@ -296,7 +296,7 @@ class StreamServer:
             refiner = await asyncio.to_thread(self._pool.open, name, policy, *place)
         session = Session(name, hello, policy, refiner, config.queue_size, config.overload)
         if self._sinks is not None:
-            session.sink = self._sinks(name, hello)
+            session.sink = await asyncio.to_thread(self._sinks, name, hello)
         self.sessions[name] = session
         log.info("session %s: %s at %g Hz", name, hello.object_name, hello.fps)
         return session
