@@ -172,3 +172,9 @@ def test_a_stream_refuses_bad_places_and_goes_on(policy: Policy, clip: Sequence)
     both.push(frame_state(clip, 0), index=0, timestamp=0.0)
     with pytest.raises(SequenceError, match="its index 1 says frame 1"):
         both.push(frame_state(clip, 1), index=1, timestamp=0.1)
+    short = StreamingRefiner(policy, "box", hand_scale=clip.hand_scale, max_frames=3)
+    for t in range(3):
+        short.push(frame_state(clip, t))
+    with pytest.raises(SequenceError, match="frame 3 is more than the limit of 3 frames"):
+        short.push(frame_state(clip, 3))
+    assert short.num_frames == 3 and len(short.flush()) == 3

@@ -10,7 +10,7 @@ from numbers import Integral, Real
 import numpy as np
 
 from hoic.data.sequence import POSE_FIELDS
-from hoic.data.validate import validate_frame
+from hoic.data.validate import MAX_FRAMES, validate_frame
 from hoic.envs.reference import ReferenceBuilder
 from hoic.errors import ConfigError, SequenceError, SequenceWarning
 from hoic.policy import Policy
@@ -54,6 +54,10 @@ class StreamingRefiner:
         hand_scale: The size of the tracked hand (`Sequence.hand_scale`).
         max_gap: The longest run of lost frames a push may skip (s); a longer pause is
             refused (start a new refiner after it).
+        max_frames: The most frames of one stream (`hoic.data.validate.MAX_FRAMES`, 2 h at
+            30 Hz, as for files; None: no limit). The refiner keeps every frame's reference
+            (about 2 kB a frame), so a stream's memory grows with its length: a longer one is
+            refused, to be continued in a new refiner.
         as_object: Refine another object than the policy's anyway (a scan of it under its own
             name): the policy's object's name. The tracked object's own geometry is simulated;
             a warning is logged and `as_object` keeps it.
@@ -73,6 +77,7 @@ class StreamingRefiner:
         lookahead: int | None = None,
         hand_scale: float = 1.0,
         max_gap: float = 10.0,
+        max_frames: int | None = MAX_FRAMES,
         *,
         as_object: str | None = None,
     ) -> None:
@@ -96,6 +101,7 @@ class StreamingRefiner:
             raise ConfigError(f"max_gap = {max_gap!r} s is invalid; use a duration >= 0")
         self.fps = config.policy_frequency
         self._max_gap = round(max_gap * self.fps)
+        self._max_frames = max_frames
         if self.as_object is not None:
             warn_stand_in(object_name, self.as_object)
         self._loop = ControlLoop(
@@ -178,6 +184,14 @@ class StreamingRefiner:
                 expected,
             )
         gap = position - expected
+        if self._max_frames is not None and position >= self._max_frames:
+            raise SequenceError(
+                "frames",
+                f"frame {position} is more than the limit of {self._max_frames:,} frames of one "
+                "stream",
+                "start a new StreamingRefiner (a new session) to go on",
+                expected,
+            )
         if gap > self._max_gap:
             raise SequenceError(
                 field,
