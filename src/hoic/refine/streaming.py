@@ -56,7 +56,7 @@ class StreamingRefiner:
             refused (start a new refiner after it).
         max_frames: The most frames of one stream (`hoic.data.validate.MAX_FRAMES`, 2 h at
             30 Hz, as for files; None: no limit). The refiner keeps every frame's reference
-            (about 2 kB a frame), so a stream's memory grows with its length: a longer one is
+            (3 kB a frame), so a stream's memory grows with its length: a longer one is
             refused, to be continued in a new refiner.
         as_object: Refine another object than the policy's anyway (a scan of it under its own
             name): the policy's object's name. The tracked object's own geometry is simulated;
