@@ -6,6 +6,10 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import json
+import re
+import signal
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -215,3 +219,20 @@ def test_the_replay_command_writes_what_hoic_refine_writes(
     )
     _assert_same(load_sequence(out), load_sequence(tmp_path / "o.npz"))
     assert json.loads(numbers.read_text())["dropped"] == 0
+
+
+def test_hoic_serve_answers_and_stops_on_sigterm() -> None:
+    command = [sys.executable, "-m", "hoic.cli", "serve", "--port", "0", "--policy", "box"]
+    with subprocess.Popen([*command, "--workers", "1"], stdout=subprocess.PIPE, text=True) as serve:
+        try:
+            assert serve.stdout.readline().startswith("loading box")
+            line = serve.stdout.readline()
+            url = re.search(r"(ws://\S+)", line).group(1)
+            with Client(url) as client:
+                welcome = client.open("box", 30.0)
+                _, summary = client.close_session()
+            assert welcome["policy"] == "box" and summary["frames"] == 0
+        finally:
+            serve.send_signal(signal.SIGTERM)
+            out, _ = serve.communicate(timeout=30)
+    assert serve.returncode == 0 and "stopped" in out
