@@ -1,9 +1,9 @@
 """Latency, capacity and robustness of `hoic serve`.
 
 Starts `hoic serve` in its own process, then replays bundled test sequences from 1, 2, 4 and 8
-concurrent clients in real time (each at 30 fps, as live trackers), and measures per refined
-frame the latency beyond the look-ahead: from sending the input frame that completed it to
-receiving it. The refiner's first output waits for its smoothing window (61 frames with the
+concurrent clients in real time (each at 30 fps, as live trackers, opened 0.25 s apart), and
+measures per refined frame the latency beyond the look-ahead: from sending the input frame that
+completed it to receiving it. The refiner's first output waits for its smoothing window (61 frames with the
 shipped policies) and then comes out as a burst; that burst is reported on its own
 (``warmup_ms``), not in the percentiles. A number of sessions is served in real time when no
 session lost a frame to a full queue and each session's p99 stays within one frame period.
@@ -45,6 +45,8 @@ from hoic.stream import AsyncClient
 from hoic.stream.client import replay_async
 
 SESSIONS = (1, 2, 4, 8)
+STAGGER = 0.25
+"""Seconds between the openings of concurrent sessions (their first outputs come in bursts)."""
 
 
 def start_server(workers: int | None) -> tuple[subprocess.Popen, str]:
@@ -61,8 +63,10 @@ def start_server(workers: int | None) -> tuple[subprocess.Popen, str]:
     raise RuntimeError("hoic serve exited before it listened")
 
 
-async def timed_session(sequence: Sequence, url: str) -> dict:
-    """One real-time session; its latencies beyond the look-ahead (ms) and drops."""
+async def timed_session(sequence: Sequence, url: str, delay: float = 0.0) -> dict:
+    """One real-time session, opened after `delay` s; its latencies beyond the look-ahead
+    (ms) and drops."""
+    await asyncio.sleep(delay)
     sent = np.full(sequence.num_frames, np.nan)
     steady, burst, dropped = [], [], 0
     async with AsyncClient(url) as client:
@@ -91,7 +95,10 @@ async def timed_session(sequence: Sequence, url: str) -> dict:
 
 
 async def concurrent(sequences: list[Sequence], url: str) -> list[dict]:
-    return await asyncio.gather(*(timed_session(s, url) for s in sequences))
+    """Sessions opened `STAGGER` s apart, as trackers that do not all start at once."""
+    return await asyncio.gather(
+        *(timed_session(s, url, k * STAGGER) for k, s in enumerate(sequences))
+    )
 
 
 def bad_messages(count: int, seed: int = 0) -> list[str | bytes]:

@@ -1,7 +1,8 @@
 #!/usr/bin/env sh
 # The light install: `pip install .` alone (no extras) into a fresh virtual environment must
-# refine a bundled sequence with a shipped policy, evaluate it and serve it in the browser
-# viewer, without PyTorch, and a command that needs an extra must name it. Prints the install's time and size.
+# refine a bundled sequence with a shipped policy, evaluate it, serve it in the browser viewer
+# and refine it over the network, without PyTorch, and a command that needs an extra must
+# name it. Prints the install's time and size.
 set -eu
 cd "$(dirname "$0")/.."
 PYTHON="${PYTHON:-python3}"
@@ -36,9 +37,23 @@ with Viewer(port=0) as viewer:
     viewer.add_sequence('box', load_sequence('$INPUT'))
     assert b'<html' in urllib.request.urlopen(viewer.url, timeout=30).read()
 "
+# and streams: a server refines a replayed clip as hoic refine does
+run "$BIN/python" -c "
+import numpy as np
+from hoic.data import load_sequence
+from hoic.policy import Policy
+from hoic.policy.bundled_policies import bundled_policy_path
+from hoic.refine import refine_sequence
+from hoic.stream import ServeConfig, StreamServer, replay
+clip = load_sequence('$INPUT').slice_frames(0, 80)
+policy = Policy.load(bundled_policy_path('box'))
+with StreamServer([policy], ServeConfig(port=0, workers=1)).start() as server:
+    streamed = replay(clip, server.url).refined.sequence
+assert np.array_equal(streamed.obj_pos, refine_sequence(policy, clip).sequence.obj_pos)
+"
 if "$BIN/hoic" train --object box --data "$WORK" --out "$WORK/run" 2> "$WORK/train.txt"; then
   echo "error: hoic train ran without the train extra" >&2
   exit 1
 fi
 grep -q "pip install 'hoic\[train\]'" "$WORK/train.txt" || { cat "$WORK/train.txt" >&2; exit 1; }
-echo "light install: refine, evaluate and view ran without PyTorch; hoic train names its extra"
+echo "light install: refine, evaluate, view and stream ran without PyTorch; hoic train names its extra"
