@@ -154,8 +154,8 @@ def add_stream_commands(
     serve.add_argument(
         "--workers",
         type=int,
-        help="processes that refine the sessions (default: one per core; 0: threads of the "
-        "server's process, which share one core)",
+        help="processes that refine sessions beside the server's own (default: one per core "
+        "beyond the first; 0: none, every session in the server's process)",
     )
 
     stream = commands.add_parser("stream", help="clients of hoic serve")

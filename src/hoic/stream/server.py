@@ -55,8 +55,11 @@ class ServeConfig:
             session's hello may choose its own.
         max_sessions: Sessions at once; one more is refused with an ``error``.
         max_message_bytes: The largest message accepted (a frame is about 1 kB).
-        workers: Worker processes that refine the sessions (`hoic.stream.workers`); None:
-            one per core; 0: threads of the server's own process (which share one core).
+        workers: Worker processes that refine sessions beside the server's own process
+            (`hoic.stream.workers`); None: one per core beyond the first. A new session goes
+            where the fewest are: the server's own process first (its refinement runs in a
+            thread there, without the hop to another process: the lowest latency), then the
+            workers. 0: every session in the server's process (whose threads share one core).
     """
 
     host: str = "127.0.0.1"
@@ -136,18 +139,17 @@ class StreamServer:
         return f"ws://{f'[{host}]' if ':' in host else host}:{self.port}"
 
     def load(self) -> None:
-        """Starts the worker processes (each loads the policies and their compiled kernels),
-        or without workers loads the kernels here, so that the first session does not wait for
-        them. `serve_forever` calls it when it was not called before."""
+        """Starts the worker processes (each loads the policies and their compiled kernels)
+        and loads the kernels here too, so that the first session does not wait for them.
+        `serve_forever` calls it when it was not called before."""
         if self._loaded:
             return
         count = self.config.workers
-        count = os.cpu_count() or 1 if count is None else count
+        count = max(0, (os.cpu_count() or 1) - 1) if count is None else count
         if count:
             self._pool = WorkerPool(self.policies, count)
-        else:
-            for policy in self.policies.values():
-                warm_up(policy)
+        for policy in self.policies.values():
+            warm_up(policy)
         self._loaded = True
 
     async def serve_forever(self, listening: Callable[[], None] | None = None) -> None:
@@ -288,7 +290,8 @@ class StreamServer:
         name = f"s{self._count}"
         config = self.config
         place = (hello.object_name, hello.hand_scale, hello.as_object)
-        if self._pool is None:
+        here = sum(isinstance(other.refiner, StreamingRefiner) for other in self.sessions.values())
+        if self._pool is None or here <= self._pool.least_sessions:
             refiner: StreamingRefiner | RemoteRefiner = await asyncio.to_thread(
                 StreamingRefiner, policy, place[0], hand_scale=place[1], as_object=place[2]
             )

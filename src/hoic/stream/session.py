@@ -186,7 +186,7 @@ class Session:
             arrived = self._arrival.pop(id(item))
             start = time.perf_counter()
             try:
-                out = await asyncio.to_thread(self._push, item)
+                out = await self._call(self._push, item)
             except SequenceError as error:
                 self.counts.refused += 1
                 await send(error_message(error))
@@ -197,11 +197,21 @@ class Session:
                 "wait_ms": 1e3 * (start - arrived),
             }
             await self._send_all(out, send, timing)
-            if not self._queue:  # idle until the next frame: compute ahead what it needs
+            if not self._queue:  # idle until the next frame: compute ahead what it needs,
+                # in a thread, so that the event loop sends the refined frames at once (run
+                # here, it held them back: p99 latency 6.8-7.4 ms against 4.4-4.8 ms, measured)
                 await asyncio.to_thread(self.refiner.prepare)
-        out = await asyncio.to_thread(self.refiner.flush)
+        out = await self._call(self.refiner.flush)
         await self._send_all(out, send, {"after": None, "push_ms": 0.0, "wait_ms": 0.0})
         await send(self.summary())
+
+    async def _call(self, function: Callable[..., Any], *args: Any) -> Any:
+        """Runs a call of the refiner: here, when it is in this process (a thread would only
+        add its hand-over: 0.6 ms of a 2.8 ms median latency, measured), or in a thread that
+        waits for the worker process that has it."""
+        if isinstance(self.refiner, StreamingRefiner):
+            return function(*args)
+        return await asyncio.to_thread(function, *args)
 
     def _push(self, frame: FrameMessage) -> list[RefinedFrame]:
         out = self.refiner.push(

@@ -133,6 +133,11 @@ class WorkerPool:
         for worker in self._workers:
             worker.wait_ready()
 
+    @property
+    def least_sessions(self) -> int:
+        """The sessions of the worker that has the fewest."""
+        return min(worker.sessions for worker in self._workers)
+
     def open(
         self,
         name: str,
