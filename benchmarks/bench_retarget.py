@@ -5,7 +5,10 @@ The keypoints are those of the first bundled box test sequence's ground truth (i
 the points dropped; each layout is fitted frame by frame with warm starts (`HandFitter`), as
 `hoic data import` does, after the hand size is known. Side by side, the same fit with mink's
 own `FrameTask` per keypoint (position only) instead of hoic's `KeypointTask`: the baseline that
-`KeypointTask` replaces. The headline ``frames_per_s`` is the 21-keypoint layout at σ = 5 mm.
+`KeypointTask` replaces. Noisy keypoints are then fitted as the import fits them after smoothing:
+the palm's orientation smoothed and the fingers refitted (`hoic.retarget.palm`); ``frames_per_s``
+counts both passes, ``first_pass_frames_per_s`` the first alone (the one compared with
+`FrameTask`). The headline ``frames_per_s`` is the 21-keypoint layout at σ = 5 mm.
 
     python benchmarks/bench_retarget.py [--frames 600] [--sigma-mm 5] [--json OUT]
 """
@@ -29,7 +32,9 @@ from hoic.data.bundled import bundled_sequences
 from hoic.evaluate.metrics import ground_truth_of
 from hoic.io_utils import write_text_atomic
 from hoic.retarget.ik import HandFitter
+from hoic.retarget.importer import ImportConfig
 from hoic.retarget.layouts import MEDIAPIPE21, OPENXR26, TIPS6, KeypointLayout
+from hoic.retarget.palm import steady_palm_fits
 from hoic.retarget.points import hand_keypoints
 
 
@@ -61,12 +66,22 @@ def _keypoints(layout: KeypointLayout, frames: int, sigma: float) -> tuple[np.nd
     return points, truth.hand_scale
 
 
-def _rate(fitter: HandFitter, points: np.ndarray) -> float:
-    fitter.fit(points[0])  # the start, then warm frames only
+def _rates(
+    fitter: HandFitter, points: np.ndarray, scale: float, steady: bool
+) -> tuple[float, float]:
+    """Frames per second of the first pass, and of both passes where `steady` (else the
+    first's again); `scale` is the hand's size the fitter was made for."""
+    fits = [fitter.fit(points[0])]  # the start, then warm frames only
     tic = time.perf_counter()
-    for frame in points[1:]:
-        fitter.fit(frame)
-    return (len(points) - 1) / (time.perf_counter() - tic)
+    fits += [fitter.fit(frame) for frame in points[1:]]
+    first = time.perf_counter() - tic
+    if not steady:
+        return (len(points) - 1) / first, (len(points) - 1) / first
+    tic = time.perf_counter()
+    window = ImportConfig().palm_window
+    steady_palm_fits(points, None, fits, fitter.layout, scale, window, fitter.config)
+    both = first + (time.perf_counter() - tic) * (len(points) - 1) / len(points)
+    return (len(points) - 1) / first, (len(points) - 1) / both
 
 
 def main() -> None:
@@ -77,17 +92,24 @@ def main() -> None:
     args = parser.parse_args()
     sigma = args.sigma_mm / 1000.0
     results: dict[str, dict[str, float]] = {}
-    print(f"{'layout':<12} {'σ (mm)':>7} {'frames/s':>9} {'FrameTask frames/s':>19} {'ratio':>6}")
+    print(
+        f"{'layout':<12} {'σ (mm)':>7} {'frames/s':>9} {'first pass':>11} "
+        f"{'FrameTask first pass':>21} {'ratio':>6}"
+    )
     for layout in (MEDIAPIPE21, OPENXR26, TIPS6):
         for noise in sorted({0.0, sigma}):
             points, scale = _keypoints(layout, args.frames, noise)
-            ours = _rate(HandFitter(layout, scale), points)
-            baseline = _rate(_FrameTaskFitter(layout, scale), points)
+            first, ours = _rates(HandFitter(layout, scale), points, scale, noise > 0)
+            baseline, _ = _rates(_FrameTaskFitter(layout, scale), points, scale, False)
             key = f"{layout.name}_sigma{1000 * noise:g}mm"
-            results[key] = {"frames_per_s": ours, "frame_task_frames_per_s": baseline}
+            results[key] = {
+                "frames_per_s": ours,
+                "first_pass_frames_per_s": first,
+                "frame_task_frames_per_s": baseline,
+            }
             print(
-                f"{layout.name:<12} {1000 * noise:>7.1f} {ours:>9.0f} {baseline:>19.0f} "
-                f"{ours / baseline:>6.2f}"
+                f"{layout.name:<12} {1000 * noise:>7.1f} {ours:>9.0f} {first:>11.0f} "
+                f"{baseline:>21.0f} {first / baseline:>6.2f}"
             )
     headline = results[f"mediapipe21_sigma{args.sigma_mm:g}mm"]["frames_per_s"]
     print(f"frames_per_s (21 keypoints, σ = {args.sigma_mm:g} mm): {headline:.0f}")

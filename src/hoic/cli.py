@@ -138,6 +138,7 @@ def _data_import(args: argparse.Namespace) -> None:
         hand_scale=args.hand_scale,
         mirror=args.mirror,
         smoothing_window=args.smoothing_window,
+        palm_window=args.palm_window,
     )
     tracking = read_tracking(args.input, args.quat_order)
     result = import_tracking(tracking, load_layout(args.layout), args.object, config)
@@ -540,6 +541,13 @@ def _build_parser() -> argparse.ArgumentParser:
         type=positive_int,
         default=9,
         help="Savitzky-Golay window over jittery keypoint tracks (odd frames; 1: none; default 9)",
+    )
+    imported.add_argument(
+        "--palm-window",
+        type=positive_int,
+        default=21,
+        help="Savitzky-Golay window over the palm orientations fitted to smoothed keypoints, "
+        "the fingers then refitted (odd frames; 1: none; default 21)",
     )
     imported.add_argument("--report", type=Path, help="write the fit report as JSON here")
     exported = add(

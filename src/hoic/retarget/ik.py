@@ -12,6 +12,9 @@ frame that could not be fitted, starts with straight fingers from the palm pose 
 aligns the palm's rigid points (Kabsch), or, where fewer than three of them are given (wrist
 and fingertips only), from the best of eight palm turns about the keypoints' principal axis.
 
+`FingerFitter` fits the fingers alone, the palm placed at a given pose (a second pass of the
+import, after the palm's orientation has been smoothed over time: `hoic.retarget.palm`).
+
 `KeypointTask` is hoic's own mink task: one task for all keypoints, with one Jacobian call per
 site, because 21 of mink's `FrameTask` (a full SE(3) error and Jacobian each) cost about
 3× as much per iteration (`benchmarks/bench_retarget.py` prints both).
@@ -19,6 +22,7 @@ site, because 21 of mink's `FrameTask` (a full SE(3) error and Jacobian each) co
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mink
@@ -53,6 +57,9 @@ class IKConfig:
         iterations: The most Gauss–Newton steps per frame.
         start_iterations: The most steps on a frame that starts from the palm alignment
             (straight fingers: far from the pose).
+        refit_iterations: The most steps of a refit of the fingers after the palm moved by
+            a degree or two (`FingerFitter`): one step, from the first fit's angles, fits the
+            fingertips as well as ten.
         step_tolerance: Stop once a step moves no joint by more than this (rad or m).
         fit_tolerance: Stop a warm-started frame once a step brings the keypoints closer by
             less than this (m, mean distance): with noisy keypoints the weakly observed joints
@@ -69,6 +76,7 @@ class IKConfig:
 
     iterations: int = 10
     start_iterations: int = 50
+    refit_iterations: int = 1
     step_tolerance: float = 1e-4
     fit_tolerance: float = 1e-5
     damping: float = 1e-6
@@ -77,8 +85,9 @@ class IKConfig:
     solver: str = "daqp"
 
     def __post_init__(self) -> None:
-        if self.iterations < 1:
-            raise ConfigError(f"iterations = {self.iterations}; fix: use at least 1")
+        for name in ("iterations", "start_iterations", "refit_iterations"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} = {getattr(self, name)}; fix: use at least 1")
         if not 0.0 <= self.min_confidence <= 1.0:
             raise ConfigError(f"min_confidence = {self.min_confidence}; fix: use 0–1")
 
@@ -117,6 +126,18 @@ def ik_model(hand_scale: float) -> mujoco.MjModel:
     for name in C.ROOT_JOINTS:
         spec.delete(spec.joint(name))
     spec.body(C.PALM_BODY).add_freejoint(name="palm_free")
+    return spec.compile()
+
+
+def finger_model(hand_scale: float) -> mujoco.MjModel:
+    """The hand alone at `hand_scale` without root joints or actuators: the palm is fixed in
+    the world where ``model.body_pos`` / ``body_quat`` of the palm put it, the 20 finger
+    angles are the model's ``qpos``."""
+    spec = build_hand_spec(HandConfig(scale=hand_scale))
+    for actuator in list(spec.actuators):
+        spec.delete(actuator)
+    for name in C.ROOT_JOINTS:
+        spec.delete(spec.joint(name))
     return spec.compile()
 
 
@@ -227,27 +248,15 @@ class HandFitter:
         returns the mean keypoint distance (m) and the steps taken. A warm start (with the
         posture task among `others`) also stops once the fit stops improving; a start may
         crawl out of a bad pose and stops on its step size alone."""
-        tasks = [*self._keypoint_tasks(present), *others]
-        steps, before = 0, self._mean_error(present)
-        after = before
-        while steps < limit:
-            steps += 1
-            velocity = mink.solve_ik(
-                self.configuration,
-                tasks,
-                1.0,
-                self.config.solver,
-                damping=self.config.damping,
-                limits=self._limits,
-            )
-            self.configuration.integrate_inplace(velocity, 1.0)
-            after = self._mean_error(present)
-            if np.abs(velocity).max() < self.config.step_tolerance:
-                break
-            if others and before - after < self.config.fit_tolerance:
-                break
-            before = after
-        return after, steps
+        return gauss_newton(
+            self.configuration,
+            [*self._keypoint_tasks(present), *others],
+            self._limits,
+            self.config,
+            limit,
+            lambda: self._mean_error(present),
+            stall=bool(others),
+        )
 
     def _keypoint_tasks(self, present: NDArray[np.bool_]) -> list[mink.Task]:
         """The tasks that pull the sites to `_targets` (weight 0 where not `present`)."""
@@ -277,6 +286,110 @@ class HandFitter:
             q[3:7] = quat_normalize(matrix_to_quat(rotation))
             starts.append(q)
         return starts
+
+
+class FingerFitter:
+    """Fits the 20 finger angles to one frame's keypoints with the palm at a given pose
+    (`finger_model`): the same keypoint and posture tasks and limits as `HandFitter`,
+    warm-started from given angles.
+
+    Args:
+        layout: The keypoints' layout.
+        hand_scale: The hand's size (`hoic.config.HandConfig.scale`).
+        config: The IK settings (`refit_iterations` bounds the steps per frame).
+    """
+
+    def __init__(
+        self, layout: KeypointLayout, hand_scale: float, config: IKConfig | None = None
+    ) -> None:
+        self.config = config or IKConfig()
+        self.model = finger_model(hand_scale)
+        self.configuration = mink.Configuration(self.model)
+        self._palm = self.model.body(C.PALM_BODY).id
+        self._sites = np.array([self.model.site(name).id for name in layout.sites], dtype=np.int64)
+        self._targets = np.zeros((layout.size, 3))
+        self._task = KeypointTask(self.model, layout.sites)
+        self._posture = mink.PostureTask(self.model, cost=self.config.posture_cost)
+        self._limits = [mink.ConfigurationLimit(self.model)]
+
+    def fit(
+        self,
+        keypoints: FloatArray,
+        palm_pos: FloatArray,
+        palm_quat: FloatArray,
+        start: FloatArray,
+        confidence: FloatArray | None = None,
+    ) -> FrameFit:
+        """Fits one frame's fingers.
+
+        Args:
+            keypoints: (K, 3), m, world frame; NaN where missing.
+            palm_pos: The palm's position (3,), m, world frame.
+            palm_quat: The palm's orientation (4,), wxyz, world frame.
+            start: The finger angles to start from and to stay near (20,), rad
+                (`constants.HAND_JOINTS` order).
+            confidence: (K,) in [0, 1], or None (all 1).
+
+        Returns:
+            The fit (its qpos: the palm pose given, then the fitted angles); residual NaN
+            and `start` kept where fewer than three keypoints are present.
+        """
+        present = np.isfinite(keypoints).all(axis=1)
+        if confidence is not None:
+            present &= np.asarray(confidence) >= self.config.min_confidence
+        self.model.body_pos[self._palm] = palm_pos
+        self.model.body_quat[self._palm] = palm_quat
+        self.configuration.update(start)
+        residual, steps = float("nan"), 0
+        if present.sum() >= 3:
+            self._targets[:] = np.where(present[:, None], keypoints, 0.0)
+            self._task.set_targets(self._targets, present.astype(np.float64))
+            self._posture.set_target(start)
+            residual, steps = gauss_newton(
+                self.configuration,
+                [self._task, self._posture],
+                self._limits,
+                self.config,
+                self.config.refit_iterations,
+                lambda: self._mean_error(present),
+                stall=True,
+            )
+        qpos = np.concatenate([palm_pos, palm_quat, self.configuration.q])
+        return FrameFit(qpos, residual, steps)
+
+    def _mean_error(self, present: NDArray[np.bool_]) -> float:
+        sites = self.configuration.data.site_xpos[self._sites]
+        return float(np.linalg.norm((sites - self._targets)[present], axis=1).mean())
+
+
+def gauss_newton(
+    configuration: mink.Configuration,
+    tasks: list[mink.Task],
+    limits: list[mink.ConfigurationLimit],
+    config: IKConfig,
+    limit: int,
+    error: Callable[[], float],
+    stall: bool,
+) -> tuple[float, int]:
+    """Damped Gauss–Newton steps (mink QPs) on `configuration` until a step moves no joint by
+    more than `config.step_tolerance`, at most `limit` steps, and with `stall` also once a step
+    improves `error` (the mean keypoint distance, m) by less than `config.fit_tolerance`.
+    Returns the final `error` and the steps taken."""
+    steps, before = 0, error()
+    after = before
+    while steps < limit:
+        steps += 1
+        velocity = mink.solve_ik(
+            configuration, tasks, 1.0, config.solver, damping=config.damping, limits=limits
+        )
+        configuration.integrate_inplace(velocity, 1.0)
+        after = error()
+        if np.abs(velocity).max() < config.step_tolerance:
+            break
+        if stall and before - after < config.fit_tolerance:
+            break
+        before = after
+    return after, steps
 
 
 ROUGH_TURNS = 8

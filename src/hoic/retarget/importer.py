@@ -1,8 +1,9 @@
 """Tracker output → a validated ``hoic.sequence/1``, and a refined sequence → the user's layout.
 
 `import_tracking`: units → metres, camera → world, resampled to the policy rate (30 Hz), the
-hand's side checked, its size estimated from bone lengths once per sequence, then inverse
-kinematics per frame (`hoic.retarget.ik.HandFitter`). Frames that cannot be fitted (too few
+hand's side checked, its size estimated from bone lengths once per sequence, jittery keypoints
+smoothed, then inverse kinematics per frame (`hoic.retarget.ik.HandFitter`) and, for smoothed
+keypoints, the palm's orientation steadied and the fingers refitted (`hoic.retarget.palm`). Frames that cannot be fitted (too few
 keypoints, or no object pose) are written as lost (``valid`` false), for the refinement to
 bridge. The per-frame fit residual is the ``fit_residual`` extra (m; 0 on lost frames).
 
@@ -29,6 +30,7 @@ from hoic.retarget.files import Tracking
 from hoic.retarget.ik import HandFitter, IKConfig, ik_model
 from hoic.retarget.layouts import KeypointLayout
 from hoic.retarget.objects import matrices_to_pose, pose_matrices, to_world
+from hoic.retarget.palm import steady_palm_fits
 from hoic.retarget.points import hand_keypoints
 from hoic.retarget.scale import estimate_hand_scale, handedness
 from hoic.rotations import quat_slerp
@@ -69,6 +71,10 @@ class ImportConfig:
             of the tracks from their smoothed version (0: always). Clean keypoints (a
             refinement's export: 0.15 mm) are fitted as they are, noisy ones (σ = 1 mm per
             coordinate: 1.3 mm) smoothed.
+        palm_window: Where the keypoints are smoothed, the fitted palm orientations are
+            smoothed too, by Savitzky–Golay over this many frames (odd; 1: not), order 2,
+            and the fingers fitted again with the palm there (`hoic.retarget.palm`): the palm's
+            few keypoints leave its orientation jittering, which moves the whole hand.
         ik: The inverse kinematics' settings.
     """
 
@@ -79,6 +85,7 @@ class ImportConfig:
     fps: float = POLICY_RATE
     smoothing_window: int = 9
     jitter_threshold: float = 5e-4
+    palm_window: int = 21
     ik: IKConfig = field(default_factory=IKConfig)
 
     def __post_init__(self) -> None:
@@ -86,11 +93,12 @@ class ImportConfig:
             value = getattr(self, name)
             if value is not None and value not in UNITS:
                 raise ConfigError(f"{name} = {value!r}; fix: use one of {', '.join(UNITS)}")
-        if self.smoothing_window < 1 or self.smoothing_window % 2 == 0:
-            raise ConfigError(
-                f"smoothing_window = {self.smoothing_window}; fix: give an odd number of "
-                "frames (1: no smoothing)"
-            )
+        for name in ("smoothing_window", "palm_window"):
+            value = getattr(self, name)
+            if value < 1 or value % 2 == 0:
+                raise ConfigError(
+                    f"{name} = {value}; fix: give an odd number of frames (1: no smoothing)"
+                )
 
 
 @dataclass(frozen=True)
@@ -101,7 +109,8 @@ class ImportResult:
         sequence: The validated sequence.
         report: What was done and how well it fits (JSON-ready): frames in and out, the hand
             scale and how it was found, mirrored, lost frames, fit residual mean / p95 / max
-            (mm), IK iterations per frame.
+            (mm), IK iterations per frame (both passes), whether the keypoints and the
+            palm's orientation were smoothed.
     """
 
     sequence: Sequence
@@ -200,6 +209,11 @@ def import_tracking(
         fitter.fit(smoothed[t], None if tracked.confidence is None else tracked.confidence[t])
         for t in range(tracked.num_frames)
     ]
+    steadied = smoothed is not keypoints and config.palm_window > 1
+    if steadied:
+        fits = steady_palm_fits(
+            smoothed, tracked.confidence, fits, layout, scale, config.palm_window, config.ik
+        )
     qpos = np.array([f.qpos for f in fits])
     fitted = np.array([f.residual for f in fits])
     residual = _residuals(keypoints, qpos, layout, scale, fitter.model, fitted)
@@ -245,6 +259,7 @@ def import_tracking(
         "ik_iterations": float(np.mean([f.iterations for f in fits])),
         "jitter_mm": 1e3 * jitter,
         "smoothed": smoothed is not keypoints,
+        "palm_smoothed": steadied,
     }
     return ImportResult(sequence, report)
 
