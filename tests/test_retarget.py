@@ -9,13 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hoic import constants as C
 from hoic.cli import main
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import ConfigError, SequenceError
 from hoic.evaluate.metrics import ground_truth_of
 from hoic.retarget.files import Tracking, read_tracking, write_tracking
-from hoic.retarget.ik import ik_model
+from hoic.retarget.ik import FingerFitter, IKConfig, ik_model
 from hoic.retarget.importer import ImportConfig, export_tracking, import_tracking, resample
 from hoic.retarget.layouts import (
     BUILTIN_LAYOUTS,
@@ -26,6 +27,7 @@ from hoic.retarget.layouts import (
     load_layout,
 )
 from hoic.retarget.objects import pose_matrices, poses_from_matrices
+from hoic.retarget.palm import fitted_runs, steady_palm
 from hoic.retarget.points import hand_keypoints
 from hoic.retarget.scale import estimate_hand_scale, handedness
 
@@ -102,6 +104,74 @@ def test_noisy_and_missing_keypoints_are_fitted_and_lost_frames_marked(truth) ->
     error = np.linalg.norm(_tips(refit) - _tips(truth), axis=-1)[refit.valid]
     assert error[:, 1:].mean() < 0.01  # the four tips seen: within 1 cm of the truth
     assert abs(refit.hand_scale - truth.hand_scale) < 0.05
+
+
+def _palm_error_deg(sequence, truth) -> np.ndarray:
+    """Per frame, the angle (°) between a sequence's palm orientation and the truth's."""
+    dots = np.abs(np.einsum("ij,ij->i", sequence.hand_root_quat, truth.hand_root_quat))
+    return np.degrees(2.0 * np.arccos(np.clip(dots, 0.0, 1.0)))
+
+
+def test_the_palm_of_noisy_keypoints_is_steadied_and_the_fingers_refitted() -> None:
+    clip = load_sequence(bundled_sequences("box")[0]).slice_frames(200, 320)
+    truth = ground_truth_of(clip)
+    tracking = export_tracking(truth, MEDIAPIPE21)
+    rng = np.random.default_rng(3)
+    points = tracking.keypoints + rng.normal(0.0, 0.005, tracking.keypoints.shape)
+    noisy = dataclasses.replace(tracking, keypoints=points)
+    plain = import_tracking(noisy, MEDIAPIPE21, "box", ImportConfig(palm_window=1))
+    steady = import_tracking(noisy, MEDIAPIPE21, "box")
+    assert steady.report["palm_smoothed"] and not plain.report["palm_smoothed"]
+    a, b = plain.sequence, steady.sequence
+    np.testing.assert_array_equal(a.hand_root_pos, b.hand_root_pos)  # the position is kept
+    assert _palm_error_deg(b, truth).mean() < 0.8 * _palm_error_deg(a, truth).mean()
+    # the fingers follow the steadier palm: the tips stay as close to the truth ...
+    tips_a = np.linalg.norm(_tips(a) - _tips(truth), axis=-1).mean()
+    tips_b = np.linalg.norm(_tips(b) - _tips(truth), axis=-1).mean()
+    assert tips_b < tips_a + 2e-4
+    # ... where the palm turned alone, without the refit, would move them away
+    turned = dataclasses.replace(a, hand_root_quat=b.hand_root_quat)
+    tips_turned = np.linalg.norm(_tips(turned) - _tips(truth), axis=-1).mean()
+    assert tips_b < tips_turned - 2e-4
+
+
+def test_fingers_are_fitted_with_the_palm_given(truth) -> None:
+    t = 5
+    keypoints = export_tracking(truth, MEDIAPIPE21).keypoints[t]
+    keypoints[3] = np.nan  # a missing point
+    config = IKConfig(refit_iterations=10)
+    fitter = FingerFitter(MEDIAPIPE21, truth.hand_scale, config)
+    start = np.clip(truth.hand_joints[t] + 0.05, C.JOINT_LOWER, C.JOINT_UPPER)
+    fit = fitter.fit(keypoints, truth.hand_root_pos[t], truth.hand_root_quat[t], start)
+    np.testing.assert_allclose(fit.qpos[:3], truth.hand_root_pos[t])
+    np.testing.assert_allclose(fit.qpos[7:], truth.hand_joints[t], atol=5e-3)
+    assert fit.residual < 1e-4 and 1 < fit.iterations <= 10
+    few = np.full_like(keypoints, np.nan)
+    few[:2] = keypoints[:2]
+    lost = fitter.fit(few, truth.hand_root_pos[t], truth.hand_root_quat[t], start)
+    assert np.isnan(lost.residual) and lost.iterations == 0
+    np.testing.assert_array_equal(lost.qpos[7:], start)
+
+
+def test_the_palm_is_smoothed_within_runs_of_fitted_frames() -> None:
+    angles = np.linspace(0.0, 1.0, 30)
+    quats = np.stack([np.cos(angles / 2), np.sin(angles / 2), 0 * angles, 0 * angles], axis=1)
+    jittered = quats.copy()
+    jittered[::2, 1] += 0.01  # a turn to and fro about the axis, frame by frame
+    jittered[1::2, 1] -= 0.01
+    jittered /= np.linalg.norm(jittered, axis=1, keepdims=True)
+    fitted = np.ones(30, dtype=bool)
+    fitted[12] = False
+    assert fitted_runs(fitted) == [(0, 12), (13, 30)]
+    out = steady_palm(jittered, fitted, 7)
+    np.testing.assert_array_equal(out[12], jittered[12])  # not fitted: kept
+    assert np.abs(out - quats).mean() < 0.5 * np.abs(jittered - quats).mean()
+    np.testing.assert_allclose(steady_palm(quats, fitted, 7), quats, atol=1e-12)  # steady turn
+    short = np.zeros(30, dtype=bool)
+    short[3:8] = True  # shorter than the window: as it is
+    np.testing.assert_array_equal(steady_palm(jittered, short, 7), jittered)
+    with pytest.raises(ConfigError, match="palm_window = 4"):
+        ImportConfig(palm_window=4)
 
 
 def test_hand_scale_from_bone_lengths_and_millimetres_detected(truth) -> None:

@@ -3,9 +3,10 @@
 `import_tracking`: units → metres, camera → world, resampled to the policy rate (30 Hz), the
 hand's side checked, its size estimated from bone lengths once per sequence, jittery keypoints
 smoothed, then inverse kinematics per frame (`hoic.retarget.ik.HandFitter`) and, for smoothed
-keypoints, the palm's orientation steadied and the fingers refitted (`hoic.retarget.palm`). Frames that cannot be fitted (too few
-keypoints, or no object pose) are written as lost (``valid`` false), for the refinement to
-bridge. The per-frame fit residual is the ``fit_residual`` extra (m; 0 on lost frames).
+keypoints, the palm's orientation steadied and the fingers refitted (`hoic.retarget.palm`).
+Frames that cannot be fitted (too few keypoints, or no object pose) are written as lost
+(``valid`` false), for the refinement to bridge. The per-frame fit residual is the
+``fit_residual`` extra (m; 0 on lost frames).
 
 `export_tracking`: a sequence's hand as the layout's keypoints and its object poses, in the
 same file conventions (world frame, metres unless told otherwise).

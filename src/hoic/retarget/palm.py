@@ -26,7 +26,8 @@ FloatArray = NDArray[np.float64]
 def fitted_runs(fitted: NDArray[np.bool_]) -> list[tuple[int, int]]:
     """The runs of consecutive fitted frames, as (first, end) frame pairs (end exclusive)."""
     edges = np.diff(np.concatenate([[0], fitted.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+    starts, ends = np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()
+    return list(zip(starts, ends, strict=True))
 
 
 def steady_palm(quats: FloatArray, fitted: NDArray[np.bool_], window: int) -> FloatArray:
