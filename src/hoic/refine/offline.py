@@ -194,10 +194,16 @@ def refine_sequence(
         curriculum_iteration=policy.curriculum_iteration,
     )
     frames = run_loop(loop, sequence, progress)
+    return assemble_output(frames, sequence, refinement_method(policy, stand_in))
+
+
+def refinement_method(policy: Policy, as_object: str | None = None) -> dict[str, Any]:
+    """What a refinement with `policy` records in ``meta["refinement"]`` (with the object it
+    stood in for, if any)."""
     method: dict[str, Any] = {"method": "hoic", "policy": policy.meta.get("training", {})}
-    if stand_in is not None:
-        method["as_object"] = stand_in
-    return assemble_output(frames, sequence, method)
+    if as_object is not None:
+        method["as_object"] = as_object
+    return method
 
 
 def pd_tracking(

@@ -14,6 +14,7 @@ from hoic.errors import SequenceError
 from hoic.policy import Policy
 from hoic.refine import StreamingRefiner
 from hoic.refine.control import RefinedFrame
+from hoic.refine.offline import refinement_method
 from hoic.scene.state import HandObjectState
 from hoic.stream.protocol import (
     PROTOCOL,
@@ -237,9 +238,6 @@ class Session:
     def summary(self) -> dict[str, Any]:
         """The closing ``bye`` message: the counts and what refined the stream (as the
         offline refinement records it in ``meta["refinement"]``)."""
-        method: dict[str, Any] = {"method": "hoic", "policy": self.policy.meta.get("training", {})}
-        if self.refiner.as_object is not None:
-            method["as_object"] = self.refiner.as_object
         counts = self.counts
         return {
             "type": "bye",
@@ -249,7 +247,7 @@ class Session:
             "refused": counts.refused,
             "refined": counts.refined,
             "resets": self.refiner.resets,
-            "refinement": method,
+            "refinement": refinement_method(self.policy, self.refiner.as_object),
         }
 
     def close(self) -> None:
