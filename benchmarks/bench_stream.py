@@ -3,8 +3,8 @@
 Starts `hoic serve` in its own process, then replays bundled test sequences from 1, 2, 4 and 8
 concurrent clients in real time (each at 30 fps, as live trackers, opened 0.25 s apart), and
 measures per refined frame the latency beyond the look-ahead: from sending the input frame that
-completed it to receiving it. The refiner's first output waits for its smoothing window (61 frames with the
-shipped policies) and then comes out as a burst; that burst is reported on its own
+completed it to receiving it. The refiner's first output waits for its smoothing window (61
+frames with the shipped policies) and then comes out as a burst; that burst is reported on its own
 (``warmup_ms``), not in the percentiles. A number of sessions is served in real time when no
 session lost a frame to a full queue and each session's p99 stays within one frame period.
 
