@@ -11,12 +11,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hoic.cli_args import check_output, positive_int
+from hoic.constants import BUILTIN_OBJECTS
 
 if TYPE_CHECKING:
     from hoic.render.view import LiveSession
     from hoic.stream.protocol import Hello
-
-BUNDLED = ("box", "bottle", "banana")
 
 
 def _serve(args: argparse.Namespace) -> None:
@@ -33,7 +32,7 @@ def _serve(args: argparse.Namespace) -> None:
         max_sessions=args.max_sessions,
         workers=args.workers,
     )
-    policies = [Policy.load(resolve_policy(spec)) for spec in args.policy or BUNDLED]
+    policies = [Policy.load(resolve_policy(spec)) for spec in args.policy or BUILTIN_OBJECTS]
     viewer = None
     if args.view is not None:
         from hoic.render.view import Viewer
