@@ -102,8 +102,7 @@ class Session:
         self.queue_size = queue_size
         self.counts = SessionCounts()
         self.sink: SessionSink | None = None
-        self._queue: deque[Any] = deque()
-        self._arrival: dict[int, float] = {}  # frames waiting: perf_counter at arrival
+        self._queue: deque[Any] = deque()  # (frame, perf_counter at arrival), then _END
         self._wake = asyncio.Event()
         self._room = asyncio.Event()
         self._room.set()
@@ -140,8 +139,7 @@ class Session:
             if self.overload == "block":
                 self._room.clear()
                 await self._room.wait()
-        self._queue.append(frame)
-        self._arrival[id(frame)] = time.perf_counter()
+        self._queue.append((frame, time.perf_counter()))
         self._wake.set()
 
     def finish(self) -> None:
@@ -152,9 +150,7 @@ class Session:
     def _drop_oldest(self) -> None:
         position = 0 if self._started else 1  # a stream's first frame is never dropped
         if len(self._queue) > position:
-            dropped = self._queue[position]
             del self._queue[position]
-            self._arrival.pop(id(dropped), None)
             self.counts.dropped += 1
 
     async def _say_busy(self, send: Send) -> None:
@@ -184,7 +180,7 @@ class Session:
                 self._room.set()
             if item is _END:
                 break
-            arrived = self._arrival.pop(id(item))
+            item, arrived = item
             start = time.perf_counter()
             try:
                 out = await self._call(self._push, item)
