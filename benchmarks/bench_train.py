@@ -1,4 +1,4 @@
-"""Throughput of the whole training loop against the simulator's limit, in one run.
+"""Throughput of the whole training loop against the simulator's limit, on two paths in one run.
 
 The training side runs `--iterations` iterations of the default config on the box (the first
 bundled test sequence's tracker input, ground truth stripped) through the trainer's own
@@ -12,8 +12,15 @@ between iterations and after the last, and each iteration is compared with the m
 limits right before and after it (this machine's speed drifts by ±15 % within minutes); the
 reported ratio is the median over iterations.
 
+Two paths are measured one after the other, each in its own process:
+
+- ``ratio``: this machine as it is, the update's arithmetic chosen by `Precision.AUTO`
+  (bfloat16 where the CPU multiplies bfloat16 natively: AMX or AVX512-BF16);
+- ``ratio_no_amx``: the path of a CPU with neither: a float32 update, and oneDNN, MKL, OpenBLAS
+  and numba limited to AVX2 (`portable.PORTABLE_ENV`), as on a laptop or an older server.
+
     python benchmarks/bench_train.py [--iterations 5] [--json OUT] [--hidden 512 256]
-        [--envs-per-worker 8]
+        [--envs-per-worker 8] [--epochs N] [--minibatches N] [--paths native portable]
 """
 
 from __future__ import annotations
@@ -22,6 +29,9 @@ import argparse
 import dataclasses
 import json
 import multiprocessing as mp
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from multiprocessing.connection import Connection
@@ -34,9 +44,10 @@ from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs import HOImitationEnv
 from hoic.io_utils import write_text_atomic
-from hoic.train import TrainConfig
+from hoic.train import Precision, TrainConfig
 from hoic.train.trainer import ImitationEnvFactory, Trainer, load_training_data
 from hoic.train.workers import start_pool
+from portable import PORTABLE_ENV
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
@@ -99,21 +110,26 @@ class SimulatorLimit:
             p.join()
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--iterations", type=int, default=5, help="training iterations")
-    parser.add_argument("--hidden", type=int, nargs="*", help="policy and value widths")
-    parser.add_argument("--envs-per-worker", type=int, help="envs each worker steps")
-    parser.add_argument("--json", default=None, help="write the results to this file")
-    args = parser.parse_args()
-    object_name = "box"
+def _config(args: argparse.Namespace, precision: Precision) -> TrainConfig:
     config = TrainConfig()
+    ppo = dataclasses.replace(config.ppo, precision=precision)
     if args.hidden:
-        hidden = tuple(args.hidden)
-        ppo = dataclasses.replace(config.ppo, policy_hidden=hidden, value_hidden=hidden)
-        config = dataclasses.replace(config, ppo=ppo)
+        ppo = dataclasses.replace(
+            ppo, policy_hidden=tuple(args.hidden), value_hidden=tuple(args.hidden)
+        )
+    if args.epochs:
+        ppo = dataclasses.replace(ppo, epochs=args.epochs)
+    if args.minibatches:
+        ppo = dataclasses.replace(ppo, minibatches=args.minibatches)
+    config = dataclasses.replace(config, ppo=ppo)
     if args.envs_per_worker:
         config = dataclasses.replace(config, envs_per_worker=args.envs_per_worker)
+    return config
+
+
+def measure(config: TrainConfig, iterations: int) -> dict:
+    """Runs `iterations` training iterations of `config` between limit measurements."""
+    object_name = "box"
     states = _record_states(object_name, 2000)
     limit = SimulatorLimit(object_name, states, config.workers)
     with tempfile.TemporaryDirectory() as tmp:
@@ -128,7 +144,7 @@ def main() -> None:
         startup = time.perf_counter() - tic
         limits, rows = [], []
         try:
-            for _ in range(args.iterations):
+            for _ in range(iterations):
                 limits.append(limit())
                 rows.append(trainer.run_iteration(pool))
             limits.append(limit())
@@ -137,19 +153,14 @@ def main() -> None:
             limit.close()
     loop_s = sum(r["time/collect_s"] + r["time/batch_s"] + r["time/update_s"] for r in rows)
     samples = int(sum(r["steps"] for r in rows))
-    samples_per_s = samples / loop_s
     # each iteration against the mean of the limits measured right before and after it
     around = [0.5 * (limits[i] + limits[i + 1]) for i in range(len(rows))]
     ratios = [r["samples_per_s"] / a for r, a in zip(rows, around, strict=True)]
-    mean_limit = float(np.mean(limits))
-    out = {
-        "object": object_name,
-        "samples_per_s": samples_per_s,
-        "sim_limit_per_s": mean_limit,
+    return {
+        "precision": str(trainer.update.dtype).removeprefix("torch."),
+        "samples_per_s": samples / loop_s,
+        "sim_limit_per_s": float(np.mean(limits)),
         "ratio": float(np.median(ratios)),
-        "workers": config.workers,
-        "envs_per_worker": config.envs_per_worker,
-        "hidden": list(config.ppo.policy_hidden),
         "samples": samples,
         "iterations": len(rows),
         "loop_s": loop_s,
@@ -162,19 +173,75 @@ def main() -> None:
             for phase in ("collect", "batch", "update")
         },
     }
+
+
+def _measure_in_process(args: argparse.Namespace, path: str) -> dict:
+    """`measure` in a fresh interpreter (the ISA limits must be set before the libraries load)."""
+    env = os.environ | (PORTABLE_ENV if path == "portable" else {})
+    command = [sys.executable, __file__, "--child", path, "--iterations", str(args.iterations)]
+    for flag in ("hidden", "envs_per_worker", "epochs", "minibatches"):
+        value = getattr(args, flag)
+        if value:
+            command += [f"--{flag.replace('_', '-')}", *map(str, np.atleast_1d(value))]
+    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def _print_path(name: str, config: TrainConfig, result: dict) -> None:
     print(
-        f"box, {config.workers} workers × {config.envs_per_worker} envs, hidden "
-        f"{config.ppo.policy_hidden}: training loop {samples_per_s:,.0f} samples/s "
-        f"({samples:,} samples in {loop_s:.1f} s; worker start-up {startup:.1f} s)"
+        f"{name} ({result['precision']} update): {config.workers} workers × "
+        f"{config.envs_per_worker} envs, hidden {config.ppo.policy_hidden}, "
+        f"{config.ppo.epochs} epochs × {config.ppo.minibatches} minibatches: "
+        f"{result['samples_per_s']:,.0f} samples/s ({result['samples']:,} samples in "
+        f"{result['loop_s']:.1f} s; worker start-up {result['startup_s']:.1f} s)"
     )
-    phases = ", ".join(f"{k} {v:.2f} s" for k, v in out["seconds_per_iteration"].items())
-    print(f"per iteration: {phases}")
+    phases = ", ".join(f"{k} {v:.2f} s" for k, v in result["seconds_per_iteration"].items())
+    print(f"  per iteration: {phases}")
     print(
-        "simulator limit between iterations: "
-        + ", ".join(f"{x:,.0f}" for x in limits)
-        + f" samples/s; ratio per iteration: {', '.join(f'{r:.3f}' for r in ratios)}"
+        "  simulator limit between iterations: "
+        + ", ".join(f"{x:,.0f}" for x in result["sim_limits"])
+        + " samples/s; ratio per iteration: "
+        + ", ".join(f"{r:.3f}" for r in result["iteration_ratios"])
     )
-    print(f"ratio (median over iterations): {out['ratio']:.3f}")
+    print(f"  ratio (median over iterations): {result['ratio']:.3f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, default=5, help="training iterations per path")
+    parser.add_argument("--hidden", type=int, nargs="*", help="policy and value widths")
+    parser.add_argument("--envs-per-worker", type=int, help="envs each worker steps")
+    parser.add_argument("--epochs", type=int, help="PPO epochs per iteration")
+    parser.add_argument("--minibatches", type=int, help="PPO minibatches per epoch")
+    parser.add_argument(
+        "--paths", nargs="+", choices=("native", "portable"), default=["native", "portable"]
+    )
+    parser.add_argument("--json", default=None, help="write the results to this file")
+    parser.add_argument("--child", choices=("native", "portable"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    precision = {"native": Precision.AUTO, "portable": Precision.FLOAT32}
+    if args.child:
+        print(json.dumps(measure(_config(args, precision[args.child]), args.iterations)))
+        return
+    results = {path: _measure_in_process(args, path) for path in args.paths}
+    config = _config(args, Precision.AUTO)
+    out: dict = {
+        "object": "box",
+        "workers": config.workers,
+        "envs_per_worker": config.envs_per_worker,
+        "hidden": list(config.ppo.policy_hidden),
+        "epochs": config.ppo.epochs,
+        "minibatches": config.ppo.minibatches,
+        "portable_env": PORTABLE_ENV,
+    }
+    for path, result in results.items():
+        suffix = "" if path == "native" else "_no_amx"
+        out.update({f"{key}{suffix}": value for key, value in result.items()})
+        _print_path(
+            "native path" if path == "native" else "portable path (no AMX/AVX-512)",
+            config,
+            result,
+        )
     if args.json:
         write_text_atomic(args.json, json.dumps(out, indent=2))
 

@@ -14,7 +14,8 @@ class Precision(enum.Enum):
     """Arithmetic of the PPO update's matrix products (the weights stay float32).
 
     Attributes:
-        AUTO: bfloat16 where the CPU has bfloat16 matrix units (AMX) or on a GPU, else float32.
+        AUTO: bfloat16 where the CPU multiplies bfloat16 natively (AMX or AVX512-BF16) or on a
+            GPU, else float32 (`hoic.train.ppo.native_bfloat16_cpu`).
         FLOAT32: float32 throughout.
         BFLOAT16: bfloat16 autocast of the networks' layers.
     """

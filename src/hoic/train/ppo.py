@@ -6,6 +6,7 @@ up to the full batch's (same result, cache-sized work)."""
 from __future__ import annotations
 
 import contextlib
+import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -66,8 +67,22 @@ def resolve_precision(precision: Precision, device: torch.device) -> torch.dtype
         return torch.bfloat16
     if device.type == "cuda":
         return torch.bfloat16
-    amx = getattr(torch.cpu, "_is_amx_tile_supported", lambda: False)()
-    return torch.bfloat16 if amx else torch.float32
+    return torch.bfloat16 if native_bfloat16_cpu() else torch.float32
+
+
+def native_bfloat16_cpu() -> bool:
+    """Whether oneDNN multiplies bfloat16 natively on this CPU: AMX tiles or AVX512-BF16 dot
+    products, and no ``ONEDNN_MAX_CPU_ISA`` (or ``DNNL_MAX_CPU_ISA``) below them. Without
+    them bfloat16 is emulated and slower than float32 (measured on an AVX512-BF16 CPU
+    limited to AVX2: 44 against 213 GFLOP/s for float32; 862 unlimited)."""
+    limit = os.environ.get("ONEDNN_MAX_CPU_ISA", os.environ.get("DNNL_MAX_CPU_ISA", "ALL"))
+    if limit.upper() != "ALL" and not any(k in limit.upper() for k in ("BF16", "AMX")):
+        return False
+    supported = (
+        getattr(torch.cpu, name, lambda: False)()
+        for name in ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
+    )
+    return any(supported)
 
 
 @dataclass(frozen=True)
