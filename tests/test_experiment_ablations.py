@@ -17,6 +17,7 @@ from hoic.config_io import config_to_dict, with_overrides
 from hoic.errors import ConfigError
 from hoic.experiments import fig5, physics, table1, table3, tracking
 from hoic.experiments.ablation import (
+    EXPERIMENT_PPO,
     AblationConfig,
     compressed_curriculum,
     mean_columns,
@@ -45,7 +46,9 @@ def _leaves(value: Any, prefix: str = "") -> dict[str, Any]:
 @pytest.mark.parametrize("ablation", ABLATIONS, ids=lambda a: a.name)
 def test_variants_differ_exactly_in_their_switches(ablation) -> None:
     config = AblationConfig(budget=1_000_000)
-    default = compressed_curriculum(TrainConfig(samples=1_000_000, workers=2, seed=1))
+    default = compressed_curriculum(
+        TrainConfig(samples=1_000_000, workers=2, seed=1, ppo=EXPERIMENT_PPO)
+    )
     base = _leaves(config_to_dict(default))
     for name, switches in ablation.variants.items():
         leaves = _leaves(config_to_dict(variant_config(ablation, config, name)))

@@ -22,24 +22,33 @@ from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import ConfigError, SequenceError
 from hoic.policy import Policy, describe_policy
-from hoic.train import PPOConfig, TrainConfig
+from hoic.train import PPOConfig, Precision, TrainConfig
 from hoic.train.checkpoint import CheckpointError, latest_checkpoint, load_checkpoint
 from hoic.train.config import CompensationDecay
 from hoic.train.export import export_policy
 from hoic.train.inference import load_weights, numpy_mlp
-from hoic.train.networks import GaussianPolicy
+from hoic.train.networks import GaussianPolicy, ValueFunction
 from hoic.train.normalizer import RunningNormalizer
-from hoic.train.ppo import clipped_surrogate, gae
+from hoic.train.ppo import (
+    Batch,
+    PPOUpdate,
+    clipped_surrogate,
+    gae,
+    native_bfloat16_cpu,
+    resolve_precision,
+)
 from hoic.train.rollout import RolloutWorker
 from hoic.train.trainer import (
     PROGRESS_COLUMNS,
     ImitationEnvFactory,
     Trainer,
+    load_training_data,
     preset_config,
     preset_names,
     read_config_file,
     train,
 )
+from hoic.train.workers import LocalPool, SharedTransitions
 
 TINY = TrainConfig(
     ppo=PPOConfig(samples_per_iteration=120, policy_hidden=(16,), value_hidden=(16,)),
@@ -122,6 +131,8 @@ def test_the_fidelity_preset_is_the_shipped_design_and_defaults_stay_the_authors
     assert env.scene.cone is FrictionCone.ELLIPTIC and env.scene.hand.slide_gains.kp == 3000.0
     assert not env.action.compensation and env.action.lead_targets and env.action.grip > 0.0
     assert env.smoothing_window > 1 and env.finger_window > env.smoothing_window
+    shipped_schedule = preset_config("fidelity").ppo
+    assert (shipped_schedule.epochs, shipped_schedule.minibatches) == (5, 8)
     default = TrainConfig().env
     assert default.action.compensation and default.scene.cone is FrictionCone.PYRAMIDAL
     with pytest.raises(ConfigError, match="preset 'fidelty' is unknown; use one of fidelity"):
@@ -422,3 +433,89 @@ def test_sigterm_checkpoints_the_last_iteration_and_the_run_resumes_bit_for_bit(
     a, b = _final_policy(tmp_path / "straight"), _final_policy(run)
     for key in a:
         torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+
+
+def test_auto_precision_is_bfloat16_only_where_the_cpu_multiplies_it_natively(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: True)
+    monkeypatch.delenv("ONEDNN_MAX_CPU_ISA", raising=False)
+    monkeypatch.delenv("DNNL_MAX_CPU_ISA", raising=False)
+    assert resolve_precision(Precision.AUTO, cpu) is torch.bfloat16
+    monkeypatch.setenv("ONEDNN_MAX_CPU_ISA", "AVX2")  # bfloat16 would be emulated
+    assert not native_bfloat16_cpu()
+    assert resolve_precision(Precision.AUTO, cpu) is torch.float32
+    assert resolve_precision(Precision.BFLOAT16, cpu) is torch.bfloat16
+    monkeypatch.setenv("ONEDNN_MAX_CPU_ISA", "avx512_core_bf16")
+    assert native_bfloat16_cpu()
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: False)
+    assert resolve_precision(Precision.AUTO, cpu) is torch.float32
+
+
+def test_a_bfloat16_update_moves_the_networks_as_the_float32_one() -> None:
+    """One PPO update of the same batch in either arithmetic: the parameter changes agree in
+    direction (bfloat16 rounds the products, not the weights, the loss or the optimiser)."""
+    rng = np.random.default_rng(0)
+    rows, obs, act = 4096, 617, 32
+    batch = Batch(
+        observations=torch.from_numpy(rng.normal(size=(rows, obs)).astype(np.float32)),
+        actions=torch.from_numpy(rng.normal(0.0, 0.1, (rows, act)).astype(np.float32)),
+        advantages=torch.from_numpy(rng.normal(size=rows).astype(np.float32)),
+        returns=torch.from_numpy(rng.normal(size=rows).astype(np.float32)),
+    )
+    changes = {}
+    for precision in (Precision.FLOAT32, Precision.BFLOAT16):
+        torch.manual_seed(0)
+        policy = GaussianPolicy(obs, act, (64, 64), -2.3)
+        value = ValueFunction(obs, (64, 64))
+        before = torch.cat(
+            [p.detach().flatten().clone() for p in [*policy.parameters(), *value.parameters()]]
+        )
+        config = PPOConfig(epochs=2, minibatches=2, precision=precision, chunk_size=1024)
+        update = PPOUpdate(policy, value, config, torch.device("cpu"))
+        update.step(dataclasses.replace(batch, observations=update.cast_inputs(batch.observations)))
+        after = torch.cat(
+            [p.detach().flatten() for p in [*policy.parameters(), *value.parameters()]]
+        )
+        changes[precision] = (after - before).double()
+    a, b = changes[Precision.FLOAT32], changes[Precision.BFLOAT16]
+    assert float(a.norm()) > 0.0
+    assert float(torch.dot(a, b) / (a.norm() * b.norm())) > 0.95
+
+
+def test_local_workers_hand_over_segments_through_shared_memory_as_through_the_pipe(
+    data_dir: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A worker process's segment equals the same worker's in this process, whether its
+    observations and actions come through shared memory or (too little of it) the pipe; the
+    blocks are freed when the pool closes."""
+    factory = ImitationEnvFactory("box", load_training_data("box", data_dir), TINY.env)
+    worker = RolloutWorker(factory, TINY, index=0)
+    policy = {k: v.numpy() for k, v in worker.policy.state_dict().items()}
+    normalizer = worker.normalizer.state()
+    expected = [worker.collect(policy, normalizer, i) for i in (3, 4)]
+    pool = LocalPool(factory, TINY)
+    names = [shared.memory.name for shared in pool._shared]
+    try:
+        shared_segments = [pool.collect(policy, normalizer, i) for i in (3, 4)]
+    finally:
+        pool.close()
+    assert len(names) == 1 and not (Path("/dev/shm") / names[0].lstrip("/")).exists()
+    monkeypatch.setattr(SharedTransitions, "fits", staticmethod(lambda shapes: False))
+    pool = LocalPool(factory, TINY)
+    assert not pool._shared
+    try:
+        piped = pool.collect(policy, normalizer, 4)
+    finally:
+        pool.close()
+    pairs = [*zip(expected, shared_segments, strict=True), (expected[1], piped)]
+    for want, (segment,) in pairs:
+        for field in dataclasses.fields(segment):
+            if field.name != "stats":
+                a, b = getattr(want, field.name), getattr(segment, field.name)
+                np.testing.assert_array_equal(a, b, err_msg=field.name)
+    (first,), (second,) = shared_segments
+    assert not np.shares_memory(first.observations, second.observations)
+    assert not np.array_equal(first.observations, second.observations)

@@ -38,7 +38,7 @@ from hoic.config_io import with_overrides
 from hoic.errors import ConfigError
 from hoic.evaluate.metric_records import COMPENSATION_METRICS, PAPER_METRICS, SEQUENCE_METRICS
 from hoic.io_utils import atomic_path, write_json_atomic, write_text_atomic
-from hoic.train import TrainConfig
+from hoic.train import PPOConfig, TrainConfig
 
 if TYPE_CHECKING:
     from hoic.evaluate.report import MetricTable
@@ -166,11 +166,20 @@ def compressed_curriculum(config: TrainConfig) -> TrainConfig:
     return replace(config, env=replace(config.env, curriculum=curriculum))
 
 
+EXPERIMENT_PPO = PPOConfig(epochs=5, minibatches=1)
+"""The PPO schedule of the training experiments: the authors' five full-batch epochs, with
+which their documented results were measured (the trainer's default became one pass in ten
+minibatches later, `docs/train.md`); it also lets their earlier run folders resume."""
+
+
 def variant_config(ablation: Ablation, config: AblationConfig, variant: str) -> TrainConfig:
-    """The training configuration of one variant: the default `TrainConfig` at the budget,
-    workers and seed of `config`, with the variant's switches."""
+    """The training configuration of one variant: the default `TrainConfig` with
+    `EXPERIMENT_PPO`, at the budget, workers and seed of `config`, with the variant's
+    switches."""
     ablation.check_variants((variant,))
-    base = TrainConfig(samples=config.budget, workers=config.workers, seed=config.seed)
+    base = TrainConfig(
+        samples=config.budget, workers=config.workers, seed=config.seed, ppo=EXPERIMENT_PPO
+    )
     train = with_overrides(base, ablation.variants[variant])
     return compressed_curriculum(train) if config.compress_curriculum else train
 

@@ -39,11 +39,13 @@ class Backend(enum.Enum):
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """PPO as in the authors' code (full-batch epochs, one value and one policy step each).
+    """PPO as in the authors' code, but one pass over each batch in ten minibatches instead
+    of their five full-batch epochs (`docs/train.md`: the same learning check learns more per
+    sample, at a fifth of the update's arithmetic; ``epochs=5, minibatches=1`` is theirs).
 
     Attributes:
         samples_per_iteration: Transitions collected per update (split over the envs).
-        epochs: Optimisation epochs per update.
+        epochs: Optimisation passes over the batch per update.
         minibatches: Steps per epoch: 1 is the authors' full-batch epoch (one value step, then
             one policy step); more shuffles the batch into that many minibatches, each with a
             value and a policy step.
@@ -65,8 +67,8 @@ class PPOConfig:
     """
 
     samples_per_iteration: int = 50_000
-    epochs: int = 5
-    minibatches: int = 1
+    epochs: int = 1
+    minibatches: int = 10
     gamma: float = 0.95
     gae_lambda: float = 0.95
     clip: float = 0.2

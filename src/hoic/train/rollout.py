@@ -116,11 +116,18 @@ class RolloutWorker:
         self.mean = numpy_mlp(self.policy.mean)
         self.normalizer = RunningNormalizer(obs_size, config.ppo.observation_clip)
 
+    @property
+    def transition_shapes(self) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+        """The shapes of a segment's observations (T, M, O) and actions (T, M, A)."""
+        steps, m = self.config.steps_per_env, len(self.envs)
+        return (steps, m, self.normalizer.mean.shape[0]), (steps, m, self.num_actions)
+
     def collect(
         self,
         policy_state: dict[str, NDArray],
         normalizer_state: dict[str, NDArray],
         iteration: int,
+        out: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
     ) -> Segment:
         """Collects `config.steps_per_env` steps of every env with the given policy.
 
@@ -128,6 +135,8 @@ class RolloutWorker:
             policy_state: The policy's `state_dict` as numpy arrays.
             normalizer_state: The normaliser's `state()`.
             iteration: The iteration number (seeds, curriculum).
+            out: Float32 arrays of `transition_shapes` to write the observations and actions
+                into (the segment then holds them) instead of new ones.
         """
         started = time.perf_counter()
         self.policy.load_state_dict({k: torch.from_numpy(v) for k, v in policy_state.items()})
@@ -137,8 +146,11 @@ class RolloutWorker:
         m = len(envs)
         obs_size = self.normalizer.mean.shape[0]
         num_actions = self.num_actions
-        observations = np.empty((steps, m, obs_size), dtype=np.float32)
-        actions = np.empty((steps, m, num_actions), dtype=np.float32)
+        if out is None:
+            observations = np.empty((steps, m, obs_size), dtype=np.float32)
+            actions = np.empty((steps, m, num_actions), dtype=np.float32)
+        else:
+            observations, actions = out
         rewards = np.zeros((steps, m))
         terminated = np.zeros((steps, m), dtype=bool)
         truncated = np.zeros((steps, m), dtype=bool)
