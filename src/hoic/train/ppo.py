@@ -73,8 +73,9 @@ def resolve_precision(precision: Precision, device: torch.device) -> torch.dtype
 def native_bfloat16_cpu() -> bool:
     """Whether oneDNN multiplies bfloat16 natively on this CPU: AMX tiles or AVX512-BF16 dot
     products, and no ``ONEDNN_MAX_CPU_ISA`` (or ``DNNL_MAX_CPU_ISA``) below them. Without
-    them bfloat16 is emulated and slower than float32 (measured on an AVX512-BF16 CPU
-    limited to AVX2: 44 against 213 GFLOP/s for float32; 862 unlimited)."""
+    them bfloat16 is emulated and far slower than float32 (`benchmarks/bench_matmul.py` on an
+    AVX512-BF16 CPU: 806 GFLOP/s in bfloat16 against 167 in float32; held to AVX2, 2 against
+    173)."""
     limit = os.environ.get("ONEDNN_MAX_CPU_ISA", os.environ.get("DNNL_MAX_CPU_ISA", "ALL"))
     if limit.upper() != "ALL" and not any(k in limit.upper() for k in ("BF16", "AMX")):
         return False
