@@ -33,10 +33,14 @@ class WorkerError(HoicError):
     """A rollout worker failed; the message carries its traceback."""
 
 
+def _float32_bytes(shape: tuple[int, ...]) -> int:
+    return int(np.prod(shape)) * 4
+
+
 class SharedTransitions:
     """One worker's observations (T, M, O) and actions (T, M, A), float32, in shared memory.
 
-    They are nearly all of a segment's bytes (66 MB a worker at the defaults): the learner's
+    They are nearly all of a segment's bytes (65 MB a worker at the defaults): the learner's
     wait for two workers' segments after the slower one finished took a median 177 ms with
     them pickled through the pipes, 55 ms with them copied out of shared memory
     (`benchmarks/bench_handover.py`).
@@ -49,7 +53,7 @@ class SharedTransitions:
     def __init__(
         self, shapes: tuple[tuple[int, ...], tuple[int, ...]], name: str | None = None
     ) -> None:
-        sizes = [int(np.prod(shape)) * 4 for shape in shapes]
+        sizes = [_float32_bytes(shape) for shape in shapes]
         if name is None:
             self.memory = SharedMemory(create=True, size=sum(sizes))
         else:
@@ -67,7 +71,7 @@ class SharedTransitions:
             stat = os.statvfs(_SHARED_MEMORY_FOLDER)
         except OSError:
             return False
-        needed = sum(int(np.prod(shape)) * 4 for pair in shapes for shape in pair)
+        needed = sum(_float32_bytes(shape) for pair in shapes for shape in pair)
         return 1.25 * needed <= stat.f_bavail * stat.f_frsize
 
     def close(self, unlink: bool = False) -> None:
