@@ -316,3 +316,28 @@ def test_keypoints_experiment_reports_every_layout_and_noise_level(tmp_path: Pat
     checks = _within(table)["box"]
     assert not checks["tip_err_mm"] and checks["obj_iou"] and checks["resets"]
     assert not checks["phys_ratio"]  # missing on both sides: not shown to hold
+
+
+def test_synthetic_tracker_keeps_the_objects_pose_in_the_hand_and_moves_it_with_the_true_hand(
+    truth,
+) -> None:
+    from hoic.experiments.keypoints import object_on_true_hand
+    from hoic.rotations import quat_angle, quat_conjugate, quat_multiply, quat_to_matrix
+
+    tracker = load_sequence(bundled_sequences("box")[0]).slice_frames(200, 200 + FRAMES)
+
+    def in_hand(root_pos, root_quat, obj_pos, obj_quat):
+        rotation = quat_to_matrix(root_quat)
+        position = np.einsum("tji,tj->ti", rotation, obj_pos - root_pos)
+        return position, quat_multiply(quat_conjugate(root_quat), obj_quat)
+
+    pos, quat = object_on_true_hand(tracker, truth)
+    want = in_hand(tracker.hand_root_pos, tracker.hand_root_quat, tracker.obj_pos, tracker.obj_quat)
+    got = in_hand(truth.hand_root_pos, truth.hand_root_quat, pos, quat)
+    np.testing.assert_allclose(got[0], want[0], atol=1e-12)
+    assert np.degrees(quat_angle(got[1], want[1])).max() < 1e-6
+    # the tracker's root errors move the object with the true hand, not as the tracker put it
+    root_error = np.linalg.norm(tracker.hand_root_pos - truth.hand_root_pos, axis=1)
+    assert root_error.mean() > 1e-3 and np.abs(pos - tracker.obj_pos).max() > 1e-3
+    same = object_on_true_hand(tracker, tracker)
+    np.testing.assert_allclose(same[0], tracker.obj_pos, atol=1e-12)

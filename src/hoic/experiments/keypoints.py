@@ -5,11 +5,11 @@ For every test sequence, the ground truth's hand is rendered as each layout's ke
 Gaussian noise (σ per coordinate) and dropped points (a share of the points of every frame; the
 frames the tracker lost stay lost), and imported (`hoic.retarget.importer.import_tracking`,
 the hand size from bone lengths; given, for a layout without bones) with the tracker's object
-poses. Reported per layout and noise level, against the truth: the finger
-angles (°, mean absolute), the fingertips (mm) and the palm position (mm), beside the native
-input's (the benchmark tracker's hoic-hand output). Then the imports of one layout and noise
-level are refined with the shipped policies and evaluated (`hoic.experiments.table2`), next
-to the native input's refinement.
+poses relative to its hand, put on the true hand (`object_on_true_hand`). Reported per layout
+and noise level, against the truth: the finger angles (°, mean absolute), the fingertips (mm)
+and the palm position (mm), beside the native input's (the benchmark tracker's hoic-hand
+output). Then the imports of one layout and noise level are refined with the shipped policies
+and evaluated (`hoic.experiments.table2`), next to the native input's refinement.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hoic.constants import BUILTIN_OBJECTS
 from hoic.data import load_sequence, save_sequence
@@ -34,6 +35,9 @@ from hoic.retarget.files import Tracking
 from hoic.retarget.importer import ImportConfig, export_tracking, import_tracking
 from hoic.retarget.layouts import BUILTIN_LAYOUTS, TIPS6, load_layout
 from hoic.retarget.objects import pose_matrices
+from hoic.rotations import quat_conjugate, quat_multiply, quat_normalize, quat_to_matrix
+
+FloatArray = NDArray[np.float64]
 
 COMPARED = ("tip_err_mm", "obj_iou", "phys_ratio", "penetration_mm")
 """The refined Table 2 metrics the acceptance compares (and the resets)."""
@@ -101,17 +105,39 @@ def hand_errors(motion: Sequence, truth: Sequence) -> dict[str, float]:
     }
 
 
+def object_on_true_hand(sequence: Sequence, truth: Sequence) -> tuple[FloatArray, FloatArray]:
+    """The tracker's object poses as seen from the tracker's hand root, put on the true hand
+    root: positions (T, 3), m, and wxyz quaternions (T, 4), world frame.
+
+    A tracker estimates hand and object from the same images, so the errors they share (its
+    lag, its drift of the whole scene) do not change the object's pose in the hand. Pairing the
+    truth's hand with the benchmark tracker's object as it is would pair two trackers: on the
+    bundled test set the object's position in the hand frame is then 4.4–5.4 mm from the truth's
+    against the benchmark tracker's own 2.4–2.9 mm, and the grasp the policy sees is looser
+    than any tracker's. Here the object keeps the tracker's hand-relative errors (its sliding,
+    the lag between hand and object); the synthetic keypoints add the hand's own.
+    """
+    tracker_root = quat_to_matrix(sequence.hand_root_quat)
+    in_hand = np.einsum("tji,tj->ti", tracker_root, sequence.obj_pos - sequence.hand_root_pos)
+    positions = truth.hand_root_pos + np.einsum(
+        "tij,tj->ti", quat_to_matrix(truth.hand_root_quat), in_hand
+    )
+    relative = quat_multiply(quat_conjugate(sequence.hand_root_quat), sequence.obj_quat)
+    return positions, quat_normalize(quat_multiply(truth.hand_root_quat, relative))
+
+
 def synthetic_tracking(
     sequence: Sequence, truth: Sequence, layout_name: str, sigma: float, drop: float, seed: int
 ) -> Tracking:
     """The truth's hand as `layout_name`'s keypoints with noise σ (m) and dropped points, the
-    tracker's object poses, and the tracker's lost frames lost."""
+    tracker's object relative to its hand on the true hand (`object_on_true_hand`), and the
+    tracker's lost frames lost."""
     tracking = export_tracking(truth, load_layout(layout_name))
     rng = np.random.default_rng(seed)
     points = tracking.keypoints + rng.normal(0.0, sigma, tracking.keypoints.shape)
     points[rng.random(points.shape[:2]) < drop] = np.nan
     points[~sequence.valid_mask] = np.nan
-    matrices = pose_matrices(sequence.obj_pos, sequence.obj_quat, "wxyz")
+    matrices = pose_matrices(*object_on_true_hand(sequence, truth), "wxyz")
     return Tracking(tracking.times, points, None, matrices)
 
 
