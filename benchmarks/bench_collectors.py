@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 
 import torch
@@ -25,7 +24,7 @@ from torch import nn
 
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 from hoic.train import PPOConfig, TrainConfig
 from hoic.train.networks import GaussianPolicy
 from hoic.train.normalizer import RunningNormalizer
@@ -125,7 +124,7 @@ def main() -> None:
             f"samples/s (TorchRL / hoic = {theirs / ours:.2f})"
         )
     if args.json:
-        write_text_atomic(args.json, json.dumps({"results": rows}, indent=2))
+        write_json_atomic(args.json, {"results": rows}, indent=2)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import time
 
@@ -33,7 +32,7 @@ from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs import HOImitationEnv
 from hoic.envs.env import PROFILE_STAGES
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
@@ -136,7 +135,7 @@ def main() -> None:
             f"{r['ratio']:6.3f}  " + " ".join(f"{r['breakdown_us'][p]:6.1f}" for p in phases)
         )
     if args.json:
-        write_text_atomic(args.json, json.dumps({"results": results}, indent=2))
+        write_json_atomic(args.json, {"results": results}, indent=2)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import statistics
 import tempfile
 import time
@@ -23,7 +22,7 @@ from unittest import mock
 
 from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 from hoic.train import TrainConfig
 from hoic.train.rollout import RolloutWorker
 from hoic.train.trainer import ImitationEnvFactory, load_training_data
@@ -73,7 +72,7 @@ def main() -> None:
         )
     print(f"pipe / shared memory: {summary['pipe_s'] / summary['shared_memory_s']:.1f} ×")
     if args.json:
-        write_text_atomic(args.json, json.dumps(summary, indent=2))
+        write_json_atomic(args.json, summary, indent=2)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 from hoic.train.ppo import native_bfloat16_cpu
 from portable import PORTABLE_ENV
 
@@ -74,7 +74,7 @@ def main() -> None:
             f"{r['native_bfloat16']}), {r['threads']} threads"
         )
     if args.json:
-        write_text_atomic(args.json, json.dumps(results, indent=2))
+        write_json_atomic(args.json, results, indent=2)
 
 
 if __name__ == "__main__":

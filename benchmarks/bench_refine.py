@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import tempfile
 import time
@@ -27,7 +26,7 @@ import numpy as np
 from hoic.data import Sequence, load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs.reference import Reference
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 from hoic.policy import Policy
 from hoic.refine import RefinedFrame, StreamingRefiner, refine_sequence
 from hoic.refine.control import ControlLoop, policy_actor
@@ -131,7 +130,7 @@ def main() -> None:
         "of policy inference)"
     )
     if args.json:
-        write_text_atomic(args.json, json.dumps(result, indent=2))
+        write_json_atomic(args.json, result, indent=2)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core: small matrices gain n
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
-import json
 import time
 
 import mink
@@ -30,7 +29,7 @@ import numpy as np
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.evaluate.metrics import ground_truth_of
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 from hoic.retarget.ik import HandFitter
 from hoic.retarget.importer import ImportConfig
 from hoic.retarget.layouts import MEDIAPIPE21, OPENXR26, TIPS6, KeypointLayout
@@ -115,7 +114,7 @@ def main() -> None:
     print(f"frames_per_s (21 keypoints, σ = {args.sigma_mm:g} mm): {headline:.0f}")
     if args.json:
         document = {"frames_per_s": headline, "frames": args.frames, "layouts": results}
-        write_text_atomic(args.json, json.dumps(document, indent=1) + "\n")
+        write_json_atomic(args.json, document, indent=1)
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ import numpy as np
 from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.envs import HOImitationEnv
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 from hoic.train import Precision, TrainConfig
 from hoic.train.trainer import ImitationEnvFactory, Trainer, load_training_data
 from hoic.train.workers import start_pool
@@ -243,7 +243,7 @@ def main() -> None:
             result,
         )
     if args.json:
-        write_text_atomic(args.json, json.dumps(out, indent=2))
+        write_json_atomic(args.json, out, indent=2)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
-import json
 from pathlib import Path
 
 import matplotlib
@@ -30,7 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from hoic.benchmark.splits import plan_for_minutes, write_split
-from hoic.io_utils import write_text_atomic
+from hoic.io_utils import write_json_atomic
 from hoic.train import Precision, TrainConfig
 from hoic.train.checkpoint import latest_checkpoint
 from hoic.train.trainer import train
@@ -137,7 +136,7 @@ def main() -> None:
                 f"{values['reward_end']:.3f}, {values['episode_length_end']:.1f}"
             )
         if args.json:
-            write_text_atomic(args.json, json.dumps(summary, indent=2))
+            write_json_atomic(args.json, summary, indent=2)
         return
     if args.portable:
         run_portable()
@@ -178,7 +177,7 @@ def main() -> None:
         f"{first['episode_length']:.1f} -> {last['episode_length']:.1f} steps; plot {args.plot}"
     )
     if args.json:
-        write_text_atomic(args.json, json.dumps(summary, indent=2))
+        write_json_atomic(args.json, summary, indent=2)
 
 
 if __name__ == "__main__":
