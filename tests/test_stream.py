@@ -234,5 +234,9 @@ def test_hoic_serve_answers_and_stops_on_sigterm() -> None:
             assert welcome["policy"] == "box" and summary["frames"] == 0
         finally:
             serve.send_signal(signal.SIGTERM)
-            out, _ = serve.communicate(timeout=30)
+            try:
+                out, _ = serve.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                serve.kill()  # a server that ignores SIGTERM fails the test instead of hanging it
+                raise
     assert serve.returncode == 0 and "stopped" in out

@@ -52,17 +52,20 @@ def _serve(args: argparse.Namespace) -> None:
     def listening() -> None:
         print(f"serving {PROTOCOL} on {server.url} (Ctrl-C stops)", flush=True)
 
-    def stop(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt  # SIGTERM stops the server as Ctrl-C does
+    async def serve_until_stopped() -> None:
+        # SIGTERM stops the loop as `stop` does; a KeyboardInterrupt raised by a signal handler
+        # at any point inside the loop could leave a thread waiting for ever on shutdown
+        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, server.stop)
+        await server.serve_forever(listening)
 
-    signal.signal(signal.SIGTERM, stop)
     try:
-        asyncio.run(server.serve_forever(listening))
+        asyncio.run(serve_until_stopped())
     except KeyboardInterrupt:
-        print("stopped")
+        pass  # Ctrl-C: asyncio cancelled the serving task, which closed the sessions
     finally:
         if viewer is not None:
             viewer.close()
+    print("stopped")
 
 
 def _replay(args: argparse.Namespace) -> None:
