@@ -341,3 +341,34 @@ def test_synthetic_tracker_keeps_the_objects_pose_in_the_hand_and_moves_it_with_
     assert root_error.mean() > 1e-3 and np.abs(pos - tracker.obj_pos).max() > 1e-3
     same = object_on_true_hand(tracker, tracker)
     np.testing.assert_allclose(same[0], tracker.obj_pos, atol=1e-12)
+
+
+def test_keypoints_experiment_compares_the_mean_of_independent_noise_draws(tmp_path: Path) -> None:
+    from hoic.experiments.keypoints import KeypointsConfig, run_keypoints
+
+    config = KeypointsConfig(
+        objects=("box",),
+        layouts=("tips6",),
+        sigmas_mm=(5.0,),
+        refine_layout="tips6",
+        refine_draws=2,
+        frames=30,
+        workers=1,
+    )
+    payload = run_keypoints(config, tmp_path)
+    first, second = (
+        load_sequence(next((tmp_path / "imported" / "tips6_sigma5mm" / f"draw{d}").glob("*.npz")))
+        for d in range(2)
+    )
+    assert not np.allclose(first.hand_joints, second.hand_joints)  # independent noise
+    draws = [draw["box"] for draw in payload["table2_imported_draws"]]
+    imported = payload["table2"]["imported"]["box"]
+    assert imported["tip_err_mm"] == pytest.approx(np.mean([d["tip_err_mm"] for d in draws]))
+    assert set(payload["within_10_percent"]["box"]) == {
+        "tip_err_mm",
+        "obj_iou",
+        "phys_ratio",
+        "penetration_mm",
+        "resets",
+    }
+    assert "mean of 2 noise draws" in (tmp_path / "keypoints.md").read_text()

@@ -455,6 +455,7 @@ def _experiment_keypoints(args: argparse.Namespace) -> None:
     config = KeypointsConfig(
         objects=tuple(args.objects.split(",")),
         refine=not args.no_refine,
+        refine_draws=args.draws,
         frames=args.frames,
         workers=args.workers,
     )
@@ -879,6 +880,12 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     keypoints.add_argument("--frames", type=positive_int, help="only the first FRAMES frames")
     keypoints.add_argument("--no-refine", action="store_true", help="skip the refined Table 2")
+    keypoints.add_argument(
+        "--draws",
+        type=positive_int,
+        default=3,
+        help="noise draws of the refined import, averaged (default 3)",
+    )
     keypoints.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
     keypoints.add_argument(
         "--out", type=Path, default=Path("runs/keypoints"), help="output folder (runs/keypoints)"

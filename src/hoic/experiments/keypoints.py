@@ -42,6 +42,9 @@ FloatArray = NDArray[np.float64]
 COMPARED = ("tip_err_mm", "obj_iou", "phys_ratio", "penetration_mm")
 """The refined Table 2 metrics the acceptance compares (and the resets)."""
 
+DRAW_SEED_STRIDE = 100_000
+"""Seed offset between the refined import's noise draws (draw 0 is the accuracy table's)."""
+
 
 @dataclass(frozen=True)
 class KeypointsConfig:
@@ -54,6 +57,9 @@ class KeypointsConfig:
         drop: The share of keypoints dropped in every frame.
         refine_layout: The layout whose import is refined.
         refine_sigma_mm: The noise level whose import is refined (one of `sigmas_mm`).
+        refine_draws: Independent noise draws of the refined import; the comparison uses the
+            mean of their Table 2s. With two sequences an object, one draw's penetration moves
+            by more than the 10 % the comparison allows.
         refine: Whether to refine and evaluate (Table 2) at all.
         frames: Use only the first `frames` frames of each sequence (None: all).
         seed: Seeds the noise.
@@ -66,6 +72,7 @@ class KeypointsConfig:
     drop: float = 0.05
     refine_layout: str = "mediapipe21"
     refine_sigma_mm: float = 5.0
+    refine_draws: int = 3
     refine: bool = True
     frames: int | None = None
     seed: int = 0
@@ -82,6 +89,8 @@ class KeypointsConfig:
                 f"refine_layout = {self.refine_layout!r}, refine_sigma_mm = "
                 f"{self.refine_sigma_mm}; fix: refine one of the layouts and noise levels"
             )
+        if self.refine_draws < 1:
+            raise ConfigError(f"refine_draws = {self.refine_draws}; fix: give at least 1")
         if not 0.0 <= self.drop < 1.0:
             raise ConfigError(f"drop = {self.drop}; fix: give a share in [0, 1)")
 
@@ -184,7 +193,8 @@ def run_keypoints(
     folder = None if data is None else Path(data)
     rows: dict[str, dict[str, list[dict[str, float]]]] = {}
     native: dict[str, list[dict[str, float]]] = {}
-    refine_folder = out / "imported" / f"{config.refine_layout}_sigma{config.refine_sigma_mm:g}mm"
+    refine_root = out / "imported" / f"{config.refine_layout}_sigma{config.refine_sigma_mm:g}mm"
+    refine_folders = [refine_root / f"draw{d}" for d in range(config.refine_draws)]
     native_folder = out / "native"
     for name in config.objects:
         for k, path in enumerate(sequences_of(name, folder)):
@@ -206,7 +216,20 @@ def run_keypoints(
                     row["fit_residual_mm"] = imported.meta["fit_residual_mm"]["mean"]
                     rows.setdefault(key, {}).setdefault(name, []).append(row)
                     if layout == config.refine_layout and sigma == config.refine_sigma_mm:
-                        save_sequence(imported, refine_folder / path.name)
+                        save_sequence(imported, refine_folders[0] / path.name)
+                        for draw, draw_folder in enumerate(refine_folders[1:], start=1):
+                            tracking = synthetic_tracking(
+                                sequence,
+                                truth,
+                                layout,
+                                sigma / 1e3,
+                                config.drop,
+                                seed + DRAW_SEED_STRIDE * draw,
+                            )
+                            save_sequence(
+                                imported_sequence(sequence, tracking, layout),
+                                draw_folder / path.name,
+                            )
     accuracy = {
         key: {name: _mean(values) for name, values in by_object.items()}
         for key, by_object in rows.items()
@@ -218,14 +241,19 @@ def run_keypoints(
     }
     if config.refine:
         table = Table2Config(objects=config.objects, workers=config.workers)
-        refined = {
-            "native": run_table2(table, out / "table2_native", data=native_folder),
-            "imported": run_table2(table, out / "table2_imported", data=refine_folder),
-        }
+
+        def hoic_column(result: dict[str, Any]) -> dict[str, dict[str, float]]:
+            return {name: entry["columns"]["hoic"] for name, entry in result["objects"].items()}
+
+        draws = [
+            hoic_column(run_table2(table, out / "table2_imported" / folder.name, data=folder))
+            for folder in refine_folders
+        ]
         payload["table2"] = {
-            which: {name: entry["columns"]["hoic"] for name, entry in r["objects"].items()}
-            for which, r in refined.items()
+            "native": hoic_column(run_table2(table, out / "table2_native", data=native_folder)),
+            "imported": {name: _mean([draw[name] for draw in draws]) for name in config.objects},
         }
+        payload["table2_imported_draws"] = draws
         payload["within_10_percent"] = _within(payload["table2"])
     write_json_atomic(out / "results.json", payload)
     write_text_atomic(out / "keypoints.md", keypoints_markdown(payload))
@@ -280,10 +308,13 @@ def keypoints_markdown(payload: dict[str, Any]) -> str:
         residual = np.mean([by_object[name]["fit_residual_mm"] for name in objects])
         lines.append(f"| {key} | {cells(by_object)} | {residual:.2f} |")
     if "table2" in payload:
+        draws = payload["table2_imported_draws"]
         lines += [
             "",
             f"## Refined: {config['refine_layout']} at σ = {config['refine_sigma_mm']:g} mm "
             "against the native input",
+            "",
+            f"Imported: the mean of {len(draws)} noise draws, their range in brackets.",
             "",
             "| object | "
             + " | ".join(f"{k} native / imported" for k in (*COMPARED, "resets"))
@@ -292,8 +323,13 @@ def keypoints_markdown(payload: dict[str, Any]) -> str:
         ]
         for name in objects:
             a, b = payload["table2"]["native"][name], payload["table2"]["imported"][name]
+
+            def spread(key: str, name: str = name) -> str:
+                values = [draw[name].get(key, math.nan) for draw in draws]
+                return f" [{min(values):.3g}–{max(values):.3g}]" if len(values) > 1 else ""
+
             cells = [
-                f"{a.get(k, math.nan):.3g} / {b.get(k, math.nan):.3g}"
+                f"{a.get(k, math.nan):.3g} / {b.get(k, math.nan):.3g}{spread(k)}"
                 + ("" if payload["within_10_percent"][name][k] else " ✗")
                 for k in (*COMPARED, "resets")
             ]
