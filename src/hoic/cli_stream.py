@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import signal
 import sys
 from collections.abc import Callable
@@ -55,7 +56,9 @@ def _serve(args: argparse.Namespace) -> None:
     async def serve_until_stopped() -> None:
         # SIGTERM stops the loop as `stop` does; a KeyboardInterrupt raised by a signal handler
         # at any point inside the loop could leave a thread waiting for ever on shutdown
-        asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, server.stop)
+        # (Windows event loops have no signal handlers: there SIGTERM ends the process)
+        with contextlib.suppress(NotImplementedError):
+            asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, server.stop)
         await server.serve_forever(listening)
 
     try:
