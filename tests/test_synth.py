@@ -97,6 +97,49 @@ def _held_box() -> tuple[_Manipulator, np.random.Generator]:
     return _Manipulator(scene, grasp, SHORT), rng
 
 
+def test_a_finger_sunk_into_the_object_fails_the_frame() -> None:
+    """A held grasp overlaps the object by its soft contacts' fraction of a millimetre; a finger
+    flexed deep into it (as one that closed through the seam of two convex parts) is a failure,
+    replaced like a drop."""
+    from hoic.benchmark.synth.grasp import object_in_palm
+
+    manipulator, rng = _held_box()
+    scene, reader = manipulator.scene, manipulator.reader
+    model, data, index = scene.model, scene.data, scene.index
+    assert 0.0 < reader.deepest_overlap() <= SHORT.grasp.max_overlap
+    segment = PROGRAM_FUNCTIONS["shake"](manipulator._start(), SHORT.programs, rng)
+    held = object_in_palm(scene)
+    warnings = manipulator._warnings()
+    assert manipulator._failure(segment, held, warnings, 0) is None
+    finger = next(f for f in sorted(manipulator.grasp.touching) if f < C.FINGERS.index("thumb"))
+    joints = index.finger_qpos[4 * finger : 4 * finger + 4]
+    data.qpos[joints] += 0.4 * manipulator.grasp.flex_direction[4 * finger : 4 * finger + 4]
+    mujoco.mj_forward(model, data)
+    assert reader.deepest_overlap() > SHORT.grasp.max_overlap
+    failure = manipulator._failure(segment, object_in_palm(scene), warnings, 0)
+    assert failure == "a finger sank into the object"
+
+
+def test_no_grasp_keeps_a_finger_inside_the_object() -> None:
+    """The seed whose grasp closed the ring finger through the seam of two of the banana's
+    convex parts (9–11 mm deep for the whole sequence; benchmark banana_test_009 on the
+    development machine) now gets another grasp."""
+    truth = generate_ground_truth("banana", 2052815671, SynthConfig(duration=1.0))
+    physics = GroundTruthPhysics(**truth.meta["ground_truth_physics"])
+    scene = build_ground_truth_scene("banana", physics, SHORT.model)
+    reader = ContactReader(scene)
+    for t in range(truth.num_frames):
+        state = HandObjectState(
+            truth.hand_root_pos[t],
+            truth.hand_root_quat[t],
+            truth.hand_joints[t],
+            truth.obj_pos[t],
+            truth.obj_quat[t],
+        )
+        set_state(scene, state)
+        assert reader.deepest_overlap() <= SHORT.grasp.max_overlap, t
+
+
 def test_object_acceleration_matches_the_contact_wrench() -> None:
     """Newton–Euler on the held box: m a = Σ contact forces + m g, I α + ω × I ω = Σ torques."""
     manipulator, rng = _held_box()

@@ -98,6 +98,10 @@ class GraspSearchConfig:
         max_hold_creep: Largest such movement over the last half of the hold (m): grasps that
             hold for a second but keep creeping drop the object a few seconds later.
         min_touching: Least number of touching fingers and palm, the thumb among them.
+        max_overlap: Deepest a hand geom may sink into the object's collision shapes (m), in
+            the held grasp and in every recorded frame. A held grasp's soft contacts overlap
+            by up to 2 mm; a finger that closed through the seam between two convex parts
+            sits 9–11 mm inside, pressed outwards by both parts at once, and stays there.
     """
 
     max_attempts: int = 600
@@ -112,6 +116,7 @@ class GraspSearchConfig:
     max_hold_drift: float = 0.01
     max_hold_creep: float = 0.002
     min_touching: int = 3
+    max_overlap: float = 0.003
 
 
 @dataclass(frozen=True)

@@ -148,6 +148,8 @@ class _Manipulator:
             return "lost all hand contact"
         if self.reader.object_touches_other():
             return "touched something else"
+        if self.reader.deepest_overlap() > self.config.grasp.max_overlap:
+            return "a finger sank into the object"
         if self._warnings() > warnings:
             return "simulator warning"
         if table is not None and self.scene.data.xipos[self.scene.index.object_body, 2] < table:

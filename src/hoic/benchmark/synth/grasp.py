@@ -79,6 +79,17 @@ class ContactReader:
         hand1, hand2 = self._part[g1] >= 0, self._part[g2] >= 0
         return int(np.sum(hand1 & self._is_object[g2]) + np.sum(hand2 & self._is_object[g1]))
 
+    def deepest_overlap(self) -> float:
+        """How deep the hand's geoms overlap the object's at the deepest hand–object contact
+        (m, ≥ 0; 0 without contacts)."""
+        data = self._scene.data
+        g1, g2 = self._pairs()
+        hand_object = ((self._part[g1] >= 0) & self._is_object[g2]) | (
+            (self._part[g2] >= 0) & self._is_object[g1]
+        )
+        overlaps = -data.contact.dist[: data.ncon][hand_object]
+        return float(max(overlaps.max(), 0.0)) if overlaps.size else 0.0
+
     def object_touches_other(self) -> bool:
         """Whether the object touches anything but the hand (the table, say)."""
         g1, g2 = self._pairs()
@@ -255,6 +266,7 @@ def _close_and_test(
         or reader.object_touches_other()
         or C.FINGERS.index("thumb") not in parts
         or len(parts) < config.min_touching
+        or reader.deepest_overlap() > config.max_overlap
     ):
         return None
     return Grasp(
