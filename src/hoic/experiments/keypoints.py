@@ -8,8 +8,9 @@ the hand size from bone lengths; given, for a layout without bones) with the tra
 poses relative to its hand, put on the true hand (`object_on_true_hand`). Reported per layout
 and noise level, against the truth: the finger angles (°, mean absolute), the fingertips (mm)
 and the palm position (mm), beside the native input's (the benchmark tracker's hoic-hand
-output). Then the imports of one layout and noise level are refined with the shipped policies
-and evaluated (`hoic.experiments.table2`), next to the native input's refinement.
+output). Then the imports of one layout and noise level, in `KeypointsConfig.refine_draws`
+independent noise draws, are refined with the shipped policies and evaluated
+(`hoic.experiments.table2`); the draws' mean is compared with the native input's refinement.
 """
 
 from __future__ import annotations
@@ -179,8 +180,9 @@ def run_keypoints(
 ) -> dict[str, Any]:
     """Imports synthetic keypoints of every test sequence in every layout and noise level,
     measures the hand against the truth, refines one layout and noise level, and writes
-    ``keypoints.md`` and ``results.json`` into `out` (the refined imports' Table 2 in
-    ``table2_imported/``, the native input's in ``table2_native/``).
+    ``keypoints.md`` and ``results.json`` into `out` (each noise draw's refined imports in
+    ``imported/LAYOUT_sigmaSmm/drawN/`` and their Table 2 in ``table2_imported/drawN/``, the
+    native input's in ``table2_native/``).
 
     Args:
         config: Objects, layouts, noise levels, what to refine.
