@@ -218,20 +218,14 @@ def run_keypoints(
                     row["fit_residual_mm"] = imported.meta["fit_residual_mm"]["mean"]
                     rows.setdefault(key, {}).setdefault(name, []).append(row)
                     if layout == config.refine_layout and sigma == config.refine_sigma_mm:
-                        save_sequence(imported, refine_folders[0] / path.name)
-                        for draw, draw_folder in enumerate(refine_folders[1:], start=1):
-                            tracking = synthetic_tracking(
-                                sequence,
-                                truth,
-                                layout,
-                                sigma / 1e3,
-                                config.drop,
-                                seed + DRAW_SEED_STRIDE * draw,
-                            )
-                            save_sequence(
-                                imported_sequence(sequence, tracking, layout),
-                                draw_folder / path.name,
-                            )
+                        for draw, draw_folder in enumerate(refine_folders):
+                            if draw:  # draw 0 is the import measured above
+                                tracking = synthetic_tracking(
+                                    sequence, truth, layout, sigma / 1e3, config.drop,
+                                    seed + DRAW_SEED_STRIDE * draw,
+                                )  # fmt: skip
+                                imported = imported_sequence(sequence, tracking, layout)
+                            save_sequence(imported, draw_folder / path.name)
     accuracy = {
         key: {name: _mean(values) for name, values in by_object.items()}
         for key, by_object in rows.items()

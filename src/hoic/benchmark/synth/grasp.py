@@ -73,21 +73,21 @@ class ContactReader:
         )
         return {int(p) for p in parts if p >= 0}
 
-    def hand_object_count(self) -> int:
-        """Number of hand–object contacts."""
+    def _hand_object(self) -> NDArray[np.bool_]:
+        """Which of the current contacts are between the hand and the object."""
         g1, g2 = self._pairs()
         hand1, hand2 = self._part[g1] >= 0, self._part[g2] >= 0
-        return int(np.sum(hand1 & self._is_object[g2]) + np.sum(hand2 & self._is_object[g1]))
+        return (hand1 & self._is_object[g2]) | (hand2 & self._is_object[g1])
+
+    def hand_object_count(self) -> int:
+        """Number of hand–object contacts."""
+        return int(np.sum(self._hand_object()))
 
     def deepest_overlap(self) -> float:
         """How deep the hand's geoms overlap the object's at the deepest hand–object contact
         (m, ≥ 0; 0 without contacts)."""
         data = self._scene.data
-        g1, g2 = self._pairs()
-        hand_object = ((self._part[g1] >= 0) & self._is_object[g2]) | (
-            (self._part[g2] >= 0) & self._is_object[g1]
-        )
-        overlaps = -data.contact.dist[: data.ncon][hand_object]
+        overlaps = -data.contact.dist[: data.ncon][self._hand_object()]
         return float(max(overlaps.max(), 0.0)) if overlaps.size else 0.0
 
     def object_touches_other(self) -> bool:
