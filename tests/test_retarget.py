@@ -243,12 +243,29 @@ def test_files_round_trip_and_timestamps_must_increase(truth, tmp_path: Path, su
     np.testing.assert_allclose(back.keypoints, tracking.keypoints, atol=1e-12)
     np.testing.assert_allclose(back.object_matrix, tracking.object_matrix, atol=1e-9)
     np.testing.assert_allclose(back.times, tracking.times)
-    if suffix != ".csv":  # a csv names its quaternion columns; the others need the order
+    # the file names its order (a csv by its columns): reading needs none, a wrong one is refused
+    np.testing.assert_allclose(read_tracking(path).object_matrix, back.object_matrix)
+    if suffix != ".csv":
+        with pytest.raises(SequenceError, match=r"quat_order: is 'xyzw' in the file, but 'wxyz'"):
+            read_tracking(path, "wxyz")
+        unnamed = tmp_path / f"unnamed{suffix}"
+        if suffix == ".npz":
+            with np.load(path) as archive:
+                np.savez(unnamed, **{k: archive[k] for k in archive.files if k != "quat_order"})
+        else:
+            payload = json.loads(path.read_text())
+            del payload["quat_order"]
+            unnamed.write_text(json.dumps(payload))
         with pytest.raises(SequenceError, match="no named order"):
-            read_tracking(path)
+            read_tracking(unnamed)
     broken = dataclasses.replace(tracking, times=tracking.times[[0, 1, 1, *range(3, FRAMES)]])
     path = write_tracking(tmp_path / f"broken{suffix}", broken, "xyzw")
-    with pytest.raises(SequenceError, match=r"timestamps\[2\].*strictly increasing"):
+    with pytest.raises(SequenceError, match=r"timestamps\[2\]: is 0.0333.* after 0.0333.*strictly"):
+        read_tracking(path, "xyzw")
+    times = np.where(np.arange(FRAMES) == 4, np.nan, tracking.times)
+    lost = dataclasses.replace(tracking, times=times)
+    path = write_tracking(tmp_path / f"lost{suffix}", lost, "xyzw")
+    with pytest.raises(SequenceError, match=r"timestamps\[4\]: is nan"):
         read_tracking(path, "xyzw")
 
 

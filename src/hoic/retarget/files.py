@@ -4,12 +4,13 @@ Columns (every format; lengths in the file's units, times in seconds):
 
 - ``.npz``: ``keypoints`` (T, K, 3); optional ``confidence`` (T, K) in [0, 1]; ``timestamps``
   (T,) or a scalar ``fps``; the object as ``object_matrix`` (T, 4, 4) or ``object_pos`` (T, 3)
-  with ``object_quat`` (T, 4) (its order named on the command line); optional
-  ``camera_T_wc`` (4, 4), the camera-to-world transform when the poses are in camera
-  coordinates.
-- ``.json``: ``{"fps": 30 (or "timestamps": [...]), "camera_T_wc": [[...]] (optional),
-  "frames": [{"keypoints": [[x, y, z], ...], "confidence": [...], "object_matrix": [[...]]
-  or "object_pos": [...], "object_quat": [...]}, ...]}``; ``null`` for a missing value.
+  with ``object_quat`` (T, 4) (its order named by a scalar string ``quat_order``, ``wxyz`` or
+  ``xyzw``, or on the command line); optional ``camera_T_wc`` (4, 4), the camera-to-world
+  transform when the poses are in camera coordinates.
+- ``.json``: ``{"fps": 30 (or "timestamps": [...]), "quat_order": "wxyz" (optional),
+  "camera_T_wc": [[...]] (optional), "frames": [{"keypoints": [[x, y, z], ...],
+  "confidence": [...], "object_matrix": [[...]] or "object_pos": [...], "object_quat": [...]},
+  ...]}``; ``null`` for a missing value.
 - ``.csv``: a header, then one row per frame: ``timestamp``, ``kp{k}_x``, ``kp{k}_y``,
   ``kp{k}_z`` for k = 0..K−1 (optional ``kp{k}_c``: confidence), then ``obj_x``, ``obj_y``,
   ``obj_z`` and ``obj_qw``, ``obj_qx``, ``obj_qy``, ``obj_qz`` (the names fix the order); empty
@@ -30,7 +31,12 @@ from numpy.typing import NDArray
 
 from hoic.errors import SequenceError
 from hoic.io_utils import atomic_path, json_safe, write_text_atomic
-from hoic.retarget.objects import matrices_to_pose, pose_matrices, poses_from_matrices
+from hoic.retarget.objects import (
+    QUAT_ORDERS,
+    matrices_to_pose,
+    pose_matrices,
+    poses_from_matrices,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -68,10 +74,13 @@ def read_tracking(path: str | os.PathLike[str], quat_order: str | None = None) -
 
     Args:
         path: A ``.npz``, ``.json`` or ``.csv`` file.
-        quat_order: ``wxyz`` or ``xyzw``, for ``object_quat`` in ``.npz`` and ``.json``.
+        quat_order: ``wxyz`` or ``xyzw``, for ``object_quat`` in ``.npz`` and ``.json`` files
+            that do not name it themselves (``quat_order`` in the file, as `write_tracking`
+            writes it).
 
     Raises:
-        SequenceError: A field is missing, has the wrong shape, or the times do not increase.
+        SequenceError: A field is missing, has the wrong shape, or the times do not increase;
+            the file names another quaternion order than `quat_order`.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -89,7 +98,25 @@ def read_tracking(path: str | os.PathLike[str], quat_order: str | None = None) -
     else:
         fields = _csv_fields(path)
         quat_order = "wxyz"
-    return _tracking(fields, quat_order)
+    return _tracking(fields, _named_order(fields.pop("quat_order", None), quat_order))
+
+
+def _named_order(named: object, given: str | None) -> str | None:
+    """The quaternion order a file names (``quat_order``), checked against the caller's."""
+    if named is None:
+        return given
+    order = str(np.asarray(named).reshape(-1)[0])
+    if order not in QUAT_ORDERS:
+        raise SequenceError(
+            "quat_order", f"is {order!r} in the file", f"write one of {', '.join(QUAT_ORDERS)}"
+        )
+    if given is not None and given != order:
+        raise SequenceError(
+            "quat_order",
+            f"is {order!r} in the file, but {given!r} was given",
+            f"give --quat-order {order}, or none: the file names its order",
+        )
+    return order
 
 
 def _tracking(fields: dict[str, object], quat_order: str | None) -> Tracking:
@@ -135,13 +162,15 @@ def _times(fields: dict[str, object], num: int) -> FloatArray:
         times = np.asarray(fields["timestamps"], dtype=np.float64).reshape(-1)
         if times.shape != (num,):
             raise SequenceError("timestamps", f"has shape {times.shape}", f"give ({num},), s")
-        steps = np.diff(times)
-        if not np.isfinite(times).all() or (steps <= 0).any():
-            t = int(np.flatnonzero(~(steps > 0))[0]) + 1 if (steps <= 0).any() else 0
+        fix = "give finite, strictly increasing times in seconds"
+        lost = np.flatnonzero(~np.isfinite(times))
+        if lost.size:
+            raise SequenceError(f"timestamps[{lost[0]}]", f"is {float(times[lost[0]])}", fix)
+        back = np.flatnonzero(~(np.diff(times) > 0))
+        if back.size:
+            t = int(back[0]) + 1
             raise SequenceError(
-                f"timestamps[{t}]",
-                f"is {times[t]!r} after {times[t - 1]!r}" if t else "is not finite",
-                "give finite, strictly increasing times in seconds",
+                f"timestamps[{t}]", f"is {float(times[t])!r} after {float(times[t - 1])!r}", fix
             )
         return times
     if fields.get("fps") is None:
@@ -180,6 +209,8 @@ def _json_fields(path: Path) -> dict[str, object]:
     for name in ("fps", "timestamps", "camera_T_wc"):
         if data.get(name) is not None:
             fields[name] = np.asarray(data[name], dtype=float)
+    if data.get("quat_order") is not None:
+        fields["quat_order"] = data["quat_order"]
     return fields
 
 
@@ -218,7 +249,7 @@ def write_tracking(
 ) -> Path:
     """Writes `tracking` atomically in the format of `path`'s suffix (the columns `read_tracking`
     reads; object poses as position + quaternion in `quat_order` for ``.npz`` and ``.json``,
-    ``obj_q*`` columns for ``.csv``)."""
+    which name it in their ``quat_order``, ``obj_q*`` columns for ``.csv``)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
@@ -233,6 +264,7 @@ def write_tracking(
             "timestamps": tracking.times,
             "object_pos": pos,
             "object_quat": quat[:, order],
+            "quat_order": np.array(quat_order),
         }
         if tracking.confidence is not None:
             arrays["confidence"] = tracking.confidence
