@@ -1,6 +1,7 @@
 """The grip prior and the pushed-out start (`hoic.envs.grip`) on the bundled box sequence: the
-directions press each finger into the object, and `push_out` lifts every finger that the
-tracker sank into it deeper than a held grasp's, leaving the others."""
+directions press each finger into the object, `push_out` lifts every finger that the
+tracker sank into it deeper than a held grasp's, leaving the others, and with ``close`` puts
+the fingers that the tracker lifted off it back on it."""
 
 from __future__ import annotations
 
@@ -87,3 +88,59 @@ def test_push_out_lifts_sunk_fingers_and_leaves_the_others():
     assert out.mean() > 0.75
     assert np.all(depths[out, 1] < 2e-3)  # the linearised step can overshoot a little
     assert np.median(depths[out, 1]) < -PUSH_OUT_DEPTH + 1e-4
+
+
+def test_close_puts_fingers_near_the_object_onto_it_and_leaves_far_ones():
+    """With ``close``, a finger the tracker lifted off the object (within `GRIP_NONE`) is closed
+    onto it to the pushed-out depth; fingers farther away and fingers already on it stay."""
+    sequence = load_sequence(bundled_sequences("box")[0])
+    tracked = dataclasses.replace(sequence, gt={})
+    scene = _scene(tracked.hand_scale)
+    probe = GripProbe(scene.model, scene.index)
+    qpos = scene.index.finger_qpos
+    closed, kept = [], 0
+    for t in range(0, tracked.num_frames, 20):
+        set_state(scene, frame_state(tracked, t))
+        before = [_distance(scene, finger) for finger in range(5)]
+        joints = scene.data.qpos[qpos].copy().reshape(5, 4)
+        probe.push_out(scene.data, qpos, close=True)
+        after = scene.data.qpos[qpos].reshape(5, 4)
+        for finger in range(5):
+            if 2e-4 < before[finger] < GRIP_NONE - 1e-3:
+                closed.append((before[finger], _distance(scene, finger)))
+            elif before[finger] >= GRIP_NONE or -PUSH_OUT_DEPTH < before[finger] <= 0.0:
+                assert after[finger] == pytest.approx(joints[finger])
+                kept += 1
+    closed = np.array(closed)
+    assert len(closed) >= 20 and kept >= 50
+    assert np.all(closed[:, 1] <= closed[:, 0])  # none moves away (a limit may stop one)
+    onto = np.abs(closed[:, 1] + PUSH_OUT_DEPTH) < 3e-4
+    assert onto.mean() > 0.75  # most reach the depth within the linearisation
+
+
+def test_an_env_start_closes_the_lifted_fingers_only_with_close_start():
+    """`EnvConfig.close_start` reaches the env's starts: the fingers that the reference lifted
+    off the box start on it, and stay lifted without it."""
+    from hoic.envs import EnvConfig, HOImitationEnv
+
+    truth = ground_truth_of(load_sequence(bundled_sequences("box")[0]))
+    frame = 300
+    scene = _scene(truth.hand_scale)
+    set_state(scene, frame_state(truth, frame))
+    probe = GripProbe(scene.model, scene.index)
+    directions = np.zeros(20)
+    probe.directions(scene.data, directions)
+    touching = [f for f in range(5) if _distance(scene, f) < 1e-3]
+    assert len(touching) >= 2
+    lifted = truth.hand_joints.copy()
+    lifted[frame - 5 : frame + 5] -= 0.04 * directions  # the touching fingers lifted off
+    reference = dataclasses.replace(truth, hand_joints=lifted, gt={})
+    gaps = {}
+    for close in (False, True):
+        env = HOImitationEnv("box", reference, EnvConfig(push_out_start=True, close_start=close))
+        env.reset(options={"frame": frame})
+        gaps[close] = np.array([_distance(env.scene, f) for f in touching])
+    off = gaps[False] > 5e-4
+    assert off.sum() >= 2, gaps
+    assert np.all(np.abs(gaps[True][off] + PUSH_OUT_DEPTH) < 3e-4), gaps
+    assert np.all(gaps[True] <= gaps[False]), gaps

@@ -312,6 +312,12 @@ class EnvConfig:
             input), first lift the fingers that the reference sinks deeper than a held
             grasp's into the object (`hoic.envs.grip.GripProbe.push_out`); off starts on the
             reference pose as it is, as the authors did.
+        close_start: With `push_out_start` (alone it does nothing), also close the fingers
+            that the reference puts near the object but off it onto its surface
+            (`GripProbe.push_out`, ``close``): where the tracker lifted the fingers of a grasp,
+            a start on its pose leaves the object in the air, and each restart drops it again
+            within a few frames (docs/fidelity.md). On by default, so policies trained before
+            it existed refine with it.
         smoothing_window: The reference is the input smoothed by a Savitzky–Golay filter over
             this many frames (odd; 1: the input as it is, the authors'), centred on each frame:
             the look-ahead takes out the tracker's jitter (`hoic.envs.reference`). A stream
@@ -342,6 +348,7 @@ class EnvConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     observation_bound: float = 1e4
     push_out_start: bool = False
+    close_start: bool = True
     smoothing_window: int = 1
     smoothing_order: int = 2
     finger_smoothing_window: int | None = None

@@ -489,7 +489,7 @@ class HOImitationEnv(gym.Env):
         data.qvel[self._obj_qvel] = ref.obj_qvel[s]
         mujoco.mj_kinematics(model, data)  # poses for the observation; mj_step does the rest
         if self._push_out is not None:
-            self._push_out.push_out(data, index.finger_qpos)
+            self._push_out.push_out(data, index.finger_qpos, self.config.close_start)
         data.ctrl[:26] = data.qpos[:26]
         body = self._obj
         out.velocity_state[:3], out.velocity_state[3:] = kernels.object_com_velocity(

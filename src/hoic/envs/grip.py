@@ -90,20 +90,26 @@ class GripProbe:
             weight = min(1.0, (GRIP_NONE - distance) / (GRIP_NONE - GRIP_FULL))
             out[finger * _JOINTS : (finger + 1) * _JOINTS] = weight * pull / np.linalg.norm(pull)
 
-    def push_out(self, data: mujoco.MjData, qpos: NDArray[np.int64], rounds: int = 3) -> None:
+    def push_out(
+        self, data: mujoco.MjData, qpos: NDArray[np.int64], close: bool = False, rounds: int = 3
+    ) -> None:
         """Moves every finger that is deeper inside the object than `PUSH_OUT_DEPTH` out to it,
         by Gauss–Newton steps along its press-in gradient (the other joints stay), and updates
         the kinematics. A tracker's fingers sink into the object by millimetres; starting the
-        simulation there kicks the object out of the hand within a few frames. A step that
-        does not bring the finger out further is undone (deep inside, the nearest points can
-        give a poor direction), as is one that a joint limit stops.
+        simulation there kicks the object out of the hand within a few frames. With `close`,
+        the fingers off the object but within `GRIP_NONE` of it (the ones the grip prior
+        presses in) are closed onto it to the same depth: a tracker that lifted the fingers of
+        a pinch puts the object in the air, and a simulation started there drops it at once.
+        A step that does not move the finger towards that depth is undone (deep inside, the
+        nearest points can give a poor direction), as is one that a joint limit stops.
 
         Args:
             data: The state to change (after `mj_kinematics`).
             qpos: The `qpos` addresses of the 20 finger joints.
+            close: Also close the fingers near the object onto it.
             rounds: Steps per finger (each linearises the distance anew).
         """
-        model = self._model
+        model, target = self._model, -PUSH_OUT_DEPTH
         for finger in range(len(self._finger_geoms)):
             joints = qpos[finger * _JOINTS : (finger + 1) * _JOINTS]
             low = model.jnt_range[self._joints[finger], 0]
@@ -111,13 +117,14 @@ class GripProbe:
             for _ in range(rounds):
                 mujoco.mj_comPos(model, data)
                 distance, pull = self._nearest(data, finger)
-                if pull is None or distance >= -PUSH_OUT_DEPTH:
+                if pull is None or not (distance < target or (close and distance > 0.0)):
                     break
                 start = data.qpos[joints].copy()
-                step = -(-PUSH_OUT_DEPTH - distance) * pull / float(pull @ pull)
+                step = (distance - target) * pull / float(pull @ pull)
                 data.qpos[joints] = np.clip(start + step, low, high)
                 mujoco.mj_kinematics(model, data)
-                if self._nearest(data, finger)[0] <= distance:
+                moved = self._nearest(data, finger)[0]
+                if (moved <= distance) if distance < target else (moved >= distance):
                     data.qpos[joints] = start
                     mujoco.mj_kinematics(model, data)
                     break
