@@ -166,6 +166,7 @@ def _design(env: EnvConfig, schedule: Callable[[str], str]) -> list[str]:
         f"±{action.root_rotation_scale:g} rad (root) and {action.finger_range_factor:g} × the "
         "finger half-ranges;",
         f"- compensation wrench: {wrench};",
+        f"- starts and restarts: {_starts(env)};",
         f"- reference: the input smoothed over {env.smoothing_window} frames (finger angles over "
         f"{fingers}), lost frames bridged over {env.bridge_frames}; a stream waits "
         f"{env.input_delay} frames for it;",
@@ -181,6 +182,18 @@ def _design(env: EnvConfig, schedule: Callable[[str], str]) -> list[str]:
             else []
         ),
     ]
+
+
+def _starts(env: EnvConfig) -> str:
+    """How an episode, or a refinement put back on its input, starts."""
+    if not env.push_out_start:
+        return "on the reference pose as it is"
+    closed = (
+        ", fingers near the object but off it closed onto it (`close_start`)"
+        if env.close_start
+        else ""
+    )
+    return f"fingers sunk into the object lifted out to 0.5 mm (`push_out_start`){closed}"
 
 
 def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, Any] | None) -> str:
