@@ -121,7 +121,7 @@ def _figure_rows(table2: dict[str, Any]) -> list[str]:
     return rows
 
 
-def _design(env: EnvConfig, schedule: Callable[[str], str]) -> list[str]:
+def _design(env: EnvConfig, schedule: Callable[[str], str], trained_closed: bool) -> list[str]:
     """The env settings that make the policies' design, as Markdown list items."""
     hand, scene, action, reward = env.scene.hand, env.scene, env.action, env.reward
     gains = ", ".join(
@@ -166,7 +166,7 @@ def _design(env: EnvConfig, schedule: Callable[[str], str]) -> list[str]:
         f"±{action.root_rotation_scale:g} rad (root) and {action.finger_range_factor:g} × the "
         "finger half-ranges;",
         f"- compensation wrench: {wrench};",
-        f"- starts and restarts: {_starts(env)};",
+        f"- starts and restarts: {_starts(env, trained_closed)};",
         f"- reference: the input smoothed over {env.smoothing_window} frames (finger angles over "
         f"{fingers}), lost frames bridged over {env.bridge_frames}; a stream waits "
         f"{env.input_delay} frames for it;",
@@ -184,15 +184,23 @@ def _design(env: EnvConfig, schedule: Callable[[str], str]) -> list[str]:
     ]
 
 
-def _starts(env: EnvConfig) -> str:
-    """How an episode, or a refinement put back on its input, starts."""
+def _recorded(object_name: str, field: str) -> bool:
+    """Whether the bundled policy file of `object_name` records the env setting `field` (one
+    that it does not record takes its default when loaded)."""
+    meta = json.loads((BUNDLED / f"{object_name}.json").read_text(encoding="utf-8"))
+    return field in meta["env"]
+
+
+def _starts(env: EnvConfig, trained_closed: bool) -> str:
+    """How an episode, or a refinement put back on its input, starts (`trained_closed`: the
+    policy file records `close_start`, so its training started that way too)."""
     if not env.push_out_start:
         return "on the reference pose as it is"
-    closed = (
-        ", fingers near the object but off it closed onto it (`close_start`)"
-        if env.close_start
-        else ""
-    )
+    closed = ""
+    if env.close_start:
+        closed = ", fingers near the object but off it closed onto it (`close_start`" + (
+            ")" if trained_closed else "; added after training, which started without it)"
+        )
     return f"fingers sunk into the object lifted out to 0.5 mm (`push_out_start`){closed}"
 
 
@@ -230,7 +238,7 @@ def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, A
         "Configuration (`hoic train --preset fidelity`, docs/fidelity.md; the full env "
         "configuration is in each `OBJECT.json`):",
         "",
-        *_design(env, schedule),
+        *_design(env, schedule, all(_recorded(o, "close_start") for o in policies)),
         f"- policy: MLP {meta['hidden']}, log σ {meta['log_std']}, {env.future_frames} future "
         f"frames observed, {env.policy_frequency:g} Hz.",
         "",
