@@ -141,7 +141,11 @@ def test_hoic_view_serves_a_bundled_file(tmp_path):
                 shot = _png(settled_screenshot(page, tmp_path / "hoic_view.png"))
         finally:
             server.send_signal(signal.SIGINT)
-            out, _ = server.communicate(timeout=30)
+            try:
+                out, _ = server.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                server.kill()  # a viewer that ignores Ctrl-C fails the test instead of hanging it
+                raise
     assert server.returncode == 0 and "stopped" in out
     # The input's orange hand and the truth's green ghost are drawn.
     red, green, blue = shot[..., 0], shot[..., 1], shot[..., 2]

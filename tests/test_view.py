@@ -3,6 +3,12 @@ live sessions' history and threads, bad input, and `hoic view`'s errors."""
 
 from __future__ import annotations
 
+import ctypes
+import os
+import platform
+import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -168,3 +174,26 @@ def test_hoic_view_reports_a_bad_file_before_serving(tmp_path, capsys):
     assert main(["view", str(bad), "--port", "0"]) == 2
     error = capsys.readouterr().err
     assert "bad.npz" in error and "viewing" not in error
+
+
+@pytest.mark.skipif(
+    platform.system() != "Linux" or platform.machine() != "x86_64",
+    reason="sends the signal to one thread with the x86-64 Linux tgkill system call",
+)
+def test_hoic_view_stops_on_ctrl_c_that_lands_on_a_server_thread():
+    """A process-directed SIGINT goes to any of the viewer's threads; the one that gets it
+    must still stop `hoic view` (it hung when the main thread waited without a timeout)."""
+    command = [sys.executable, "-m", "hoic.cli", "view", str(bundled_sequences("box")[0])]
+    with subprocess.Popen([*command, "--port", "0"], stdout=subprocess.PIPE, text=True) as view:
+        try:
+            assert view.stdout.readline().startswith("viewing 1 sequence at")
+            others = [int(t) for t in os.listdir(f"/proc/{view.pid}/task") if int(t) != view.pid]
+            assert others  # the server's threads
+            time.sleep(1.0)  # the main thread is waiting by then
+            tgkill = 234
+            ctypes.CDLL(None, use_errno=True).syscall(tgkill, view.pid, max(others), signal.SIGINT)
+            out, _ = view.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            view.kill()
+            raise
+    assert view.returncode == 0 and "stopped" in out

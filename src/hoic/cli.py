@@ -305,7 +305,7 @@ _VIEW_ERRORS = {
 
 def _view(args: argparse.Namespace) -> None:
     import dataclasses
-    import threading
+    import time
 
     import numpy as np
 
@@ -344,7 +344,11 @@ def _view(args: argparse.Namespace) -> None:
         count = f"{len(sequences)} sequence{'' if len(sequences) == 1 else 's'}"
         try:
             print(f"viewing {count} at {viewer.url} (Ctrl-C stops)", flush=True)
-            threading.Event().wait()
+            while True:
+                # Timed: Python runs a signal's handler in the main thread when it next runs
+                # bytecode, and a SIGINT that lands on one of the server's threads would never
+                # end an untimed wait.
+                time.sleep(0.2)
         except KeyboardInterrupt:
             print("stopped")
 

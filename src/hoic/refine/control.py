@@ -52,7 +52,8 @@ class RefinedFrame:
         num_contacts: Hand–object contacts.
         reset: The simulation lost the input here and was put back on it (the pose is then
             the input's, as the simulation restarts from it: with `EnvConfig.push_out_start`,
-            its sunk fingers pushed out).
+            its sunk fingers pushed out and, with `EnvConfig.close_start`, its lifted ones
+            closed onto the object).
         bridged: How the input of this frame was found (`hoic.envs.bridge`): 0 the tracker's,
             1 a lost frame interpolated towards the next valid one, 2 a lost frame holding the
             last valid one.
