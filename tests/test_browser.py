@@ -11,7 +11,6 @@ from __future__ import annotations
 import io
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -20,6 +19,7 @@ import trimesh
 from PIL import Image
 
 from browser import chromium_page, settled_screenshot
+from cli_process import hoic_command
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.render.palette import ROLE_COLOURS, Role
@@ -130,7 +130,7 @@ def test_viewer_draws_hand_and_object_where_they_project(tmp_path):
 
 def test_hoic_view_serves_a_bundled_file(tmp_path):
     path = bundled_sequences("box")[0]
-    command = [sys.executable, "-m", "hoic.cli", "view", str(path), "--port", "0"]
+    command = hoic_command("view", str(path), "--port", "0")
     with subprocess.Popen(command, stdout=subprocess.PIPE, text=True) as server:
         try:
             line = server.stdout.readline()

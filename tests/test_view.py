@@ -8,13 +8,13 @@ import os
 import platform
 import signal
 import subprocess
-import sys
 import threading
 import time
 
 import numpy as np
 import pytest
 
+from cli_process import hoic_command
 from hoic.cli import main
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
@@ -183,8 +183,8 @@ def test_hoic_view_reports_a_bad_file_before_serving(tmp_path, capsys):
 def test_hoic_view_stops_on_ctrl_c_that_lands_on_a_server_thread():
     """A process-directed SIGINT goes to any of the viewer's threads; the one that gets it
     must still stop `hoic view` (it hung when the main thread waited without a timeout)."""
-    command = [sys.executable, "-m", "hoic.cli", "view", str(bundled_sequences("box")[0])]
-    with subprocess.Popen([*command, "--port", "0"], stdout=subprocess.PIPE, text=True) as view:
+    command = hoic_command("view", str(bundled_sequences("box")[0]), "--port", "0")
+    with subprocess.Popen(command, stdout=subprocess.PIPE, text=True) as view:
         try:
             assert view.stdout.readline().startswith("viewing 1 sequence at")
             others = [int(t) for t in os.listdir(f"/proc/{view.pid}/task") if int(t) != view.pid]
