@@ -172,6 +172,8 @@ def measure(config: TrainConfig, iterations: int) -> dict:
             phase: float(np.mean([r[f"time/{phase}_s"] for r in rows]))
             for phase in ("collect", "batch", "update")
         },
+        # core-seconds per iteration that the faster workers waited for the slowest
+        "worker_wait_s": float(np.mean([r["time/worker_wait_s"] for r in rows])),
     }
 
 
@@ -196,7 +198,7 @@ def _print_path(name: str, config: TrainConfig, result: dict) -> None:
         f"{result['loop_s']:.1f} s; worker start-up {result['startup_s']:.1f} s)"
     )
     phases = ", ".join(f"{k} {v:.2f} s" for k, v in result["seconds_per_iteration"].items())
-    print(f"  per iteration: {phases}")
+    print(f"  per iteration: {phases} (workers waiting {result['worker_wait_s']:.2f} core-s)")
     print(
         "  simulator limit between iterations: "
         + ", ".join(f"{x:,.0f}" for x in result["sim_limits"])

@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -22,6 +23,7 @@ from hoic.data import load_sequence, save_sequence
 from hoic.data.bundled import bundled_sequences
 from hoic.errors import ConfigError, SequenceError
 from hoic.policy import Policy, describe_policy
+from hoic.policy.inference import normalize
 from hoic.train import PPOConfig, Precision, TrainConfig
 from hoic.train.checkpoint import CheckpointError, latest_checkpoint, load_checkpoint
 from hoic.train.config import CompensationDecay
@@ -111,8 +113,18 @@ def test_normalizer_merges_batches_exactly() -> None:
     np.testing.assert_allclose(norm.mean, both.mean(0))
     np.testing.assert_allclose(norm.std, both.std(0, ddof=1))
     clipped = RunningNormalizer(4, clip=1.0)
+    fresh = clipped.normalize(both)
+    np.testing.assert_array_equal(fresh, normalize(both, clipped.mean, clipped.std, 1.0))
     clipped.load_state(norm.state())
     assert np.abs(clipped.normalize(both)).max() == pytest.approx(1.0)
+    # the cached shift and scale follow every change of the statistics
+    for normalizer in (norm, clipped):
+        np.testing.assert_array_equal(
+            normalizer.normalize(both),
+            normalize(both, normalizer.mean, normalizer.std, normalizer.clip),
+        )
+    norm.update(rng.normal(10.0, 3.0, (30, 4)))
+    np.testing.assert_array_equal(norm.normalize(both), normalize(both, norm.mean, norm.std, 100.0))
 
 
 def test_config_files_round_trip_and_refuse_unknown_keys(tmp_path: Path) -> None:
@@ -483,6 +495,44 @@ def test_a_bfloat16_update_moves_the_networks_as_the_float32_one() -> None:
     a, b = changes[Precision.FLOAT32], changes[Precision.BFLOAT16]
     assert float(a.norm()) > 0.0
     assert float(torch.dot(a, b) / (a.norm() * b.norm())) > 0.95
+
+
+class _WrappedFactory:
+    """Each env of a factory inside a `gym.Wrapper` (a worker steps it through `step`)."""
+
+    def __init__(self, factory: ImitationEnvFactory) -> None:
+        self.factory = factory
+
+    def make(self, slot: int) -> gym.Env:
+        return gym.Wrapper(self.factory.make(slot))
+
+
+def test_a_worker_collects_the_env_through_its_record_as_through_its_info(data_dir: Path) -> None:
+    """The worker's lean stepping of an unwrapped env (`step_record`, summed records) gives the
+    segment that stepping the same env through a wrapper's `step` and its info dict gives."""
+    factory = ImitationEnvFactory("box", load_training_data("box", data_dir), TINY.env)
+    lean = RolloutWorker(factory, TINY, index=0)
+    wrapped = RolloutWorker(_WrappedFactory(factory), TINY, index=0)
+    assert isinstance(wrapped.envs[0], gym.Wrapper)
+    rng = np.random.default_rng(0)
+    policy = {
+        k: (0.3 * rng.standard_normal(v.shape)).astype(np.float32)
+        for k, v in lean.policy.state_dict().items()
+    }
+    normalizer = lean.normalizer.state()
+    want, got = wrapped.collect(policy, normalizer, 2), lean.collect(policy, normalizer, 2)
+    assert want.stats["episodes"] >= 2  # the episode endings are part of what is compared
+    for field in dataclasses.fields(want):
+        if field.name != "stats":
+            a, b = getattr(want, field.name), getattr(got, field.name)
+            np.testing.assert_array_equal(a, b, err_msg=field.name)
+    assert list(got.stats) == list(want.stats)
+    for key in want.stats:
+        if key != "seconds":
+            assert got.stats[key] == pytest.approx(want.stats[key], rel=1e-12, abs=1e-12), key
+    assert want.stats["info/compensation_factor"] == pytest.approx(
+        want.stats["steps"], rel=1e-12
+    )  # no curriculum: factor 1 on every step
 
 
 def test_local_workers_hand_over_segments_through_shared_memory_as_through_the_pipe(

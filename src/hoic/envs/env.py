@@ -590,6 +590,49 @@ class HOImitationEnv(gym.Env):
         Raises:
             ConfigError: The action has the wrong shape, or the episode is over (call reset).
         """
+        obs, reward, terminated, truncated, reason, record = self.step_record(action)
+        info: dict[str, Any] = {"sequence": self._sequence, "frame": self._t}
+        if record is None:
+            info.update(dict.fromkeys(("r_phys", "reward"), 0.0))
+            info.update(sim_failure=reason, termination=reason)
+            info["sim_failures"] = dict(self.sim_failures)
+            return obs, reward, terminated, truncated, info
+        info.update(zip(kernels.RECORD_NAMES, record.tolist(), strict=True))
+        del info["termination_code"]
+        qp_code = int(info.pop("qp_code"))
+        if self._physics_mode != kernels.PHYSICS_OFF:
+            info["qp_status"] = kernels.QP_OUTCOMES[qp_code]
+        else:
+            for name in _NO_RESIDUAL:
+                del info[name]
+        info["num_contacts"] = int(info["num_contacts"])
+        info["compensation_factor"] = self._compensation_factor
+        info.update(sim_failure=None, termination=reason, sim_failures=dict(self.sim_failures))
+        return obs, reward, terminated, truncated, info
+
+    @property
+    def record_names(self) -> tuple[str, ...]:
+        """The layout of `step_record`'s record (`kernels.RECORD_NAMES`; without compensation
+        its residual entries are 0, and `step` leaves them out of `info`)."""
+        return kernels.RECORD_NAMES
+
+    def step_record(
+        self, action: ArrayLike
+    ) -> tuple[NDArray[np.float32], float, bool, bool, str | None, FloatArray | None]:
+        """`step` without building its `info` dict, for loops that step many envs.
+
+        Args:
+            action: As for `step`.
+
+        Returns:
+            observation, reward, terminated, truncated, the termination reason (None, a name of
+            `TERMINATION_REASONS`, or ``nan`` / ``warning`` for a simulation failure), and the
+            step's record (`kernels.RECORD_NAMES`; a view that the next step overwrites; None
+            after a simulation failure).
+
+        Raises:
+            ConfigError: The action has the wrong shape, or the episode is over (call reset).
+        """
         if self._done:
             raise ConfigError("step() called on a finished episode; call reset() first")
         a = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)  # the kernel reads C order
@@ -597,7 +640,7 @@ class HOImitationEnv(gym.Env):
             raise ConfigError(
                 f"action has shape {a.shape}; the action space is {self.action_space.shape}"
             )
-        model, data, ref = self.scene.model, self.scene.data, self._ref
+        model, data = self.scene.model, self.scene.data
         self._kernels[0](
             a, self._ref, self._t, self._action, self._ctrl, self._xfrc_row, self._out.wrench
         )
@@ -616,35 +659,27 @@ class HOImitationEnv(gym.Env):
                 *self._solver.workspace(int(data.ncon) * per_contact * NUM_EDGES)
             )
             code = self._post_step()
-        info: dict[str, Any] = {"sequence": self._sequence, "frame": t}
         if code in (kernels.STEP_NAN, kernels.STEP_WARNING):
             failure = "nan" if code == kernels.STEP_NAN else "warning"
             self.sim_failures[failure] += 1
             self._done = True
             logger.debug("simulation failure (%s) at frame %d", failure, t)
-            info.update(dict.fromkeys(("r_phys", "reward"), 0.0))
-            info.update(
-                sim_failure=failure, termination=failure, sim_failures=dict(self.sim_failures)
-            )
-            return self._out.obs.copy(), 0.0, True, False, info
+            return self._out.obs.copy(), 0.0, True, False, failure, None
         if code == kernels.STEP_DAQP:
             self._finish_with_daqp()
-        record = self._out.record.tolist()
-        info.update(zip(kernels.RECORD_NAMES, record, strict=True))
-        reason_index = int(info.pop("termination_code"))
+        record = self._out.record
+        reason_index = int(record[kernels.TERMINATION_CODE])
         reason = TERMINATION_REASONS[reason_index] if reason_index >= 0 else None
-        qp_code = int(info.pop("qp_code"))
-        if self._physics_mode != kernels.PHYSICS_OFF:
-            info["qp_status"] = kernels.QP_OUTCOMES[qp_code]
-        else:
-            for name in _NO_RESIDUAL:
-                del info[name]
-        info["num_contacts"] = int(info["num_contacts"])
-        info["compensation_factor"] = self._compensation_factor
-        truncated = reason is None and t >= ref.num_frames - 1
-        info.update(sim_failure=None, termination=reason, sim_failures=dict(self.sim_failures))
+        truncated = reason is None and t >= self._ref.num_frames - 1
         self._done = reason is not None or truncated
-        return self._out.obs.copy(), info["reward"], reason is not None, truncated, info
+        return (
+            self._out.obs.copy(),
+            float(record[kernels.REWARD]),
+            reason is not None,
+            truncated,
+            reason,
+            record,
+        )
 
 
 __all__ = ["PROFILE_STAGES", "HOImitationEnv"]

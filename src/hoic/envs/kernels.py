@@ -58,6 +58,7 @@ RECORD_SIZE = len(RECORD_NAMES)
 TERMS_AT = NUM_ERRORS
 """Offset of the reward terms in the record (the errors come first)."""
 # the record's slots, by name
+REWARD = RECORD_NAMES.index("reward")
 RESIDUAL_FORCE = RECORD_NAMES.index("residual_force")
 RESIDUAL_TORQUE = RECORD_NAMES.index("residual_torque")
 RESIDUAL_SCORE = RECORD_NAMES.index("residual_score")

@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from hoic.policy.inference import normalize
-
 FloatArray = NDArray[np.float64]
 
 
@@ -14,7 +12,10 @@ class RunningNormalizer:
     """Running mean and variance of observations; normalises to (o − μ)/σ clipped to ± clip.
 
     The statistics are updated by the learner with each iteration's whole batch (exact
-    parallel-variance merge), so every worker's samples count; workers use them frozen.
+    parallel-variance merge), so every worker's samples count; workers use them frozen. They
+    change only through `update` and `load_state`, which also refresh the float32 shift and
+    scale that `normalize` applies (a worker normalises once per step: deriving σ there cost
+    ~35 µs of the ~40 µs call).
 
     Args:
         size: Observation size.
@@ -26,6 +27,7 @@ class RunningNormalizer:
         self.count = 0.0
         self.mean = np.zeros(size)
         self.m2 = np.zeros(size)
+        self._refresh()
 
     @property
     def std(self) -> FloatArray:
@@ -48,10 +50,18 @@ class RunningNormalizer:
         self.mean = self.mean + delta * (n / total)
         self.m2 = self.m2 + m2 + delta * delta * (self.count * n / total)
         self.count = total
+        self._refresh()
+
+    def _refresh(self) -> None:
+        self._shift = self.mean.astype(np.float32)
+        self._scale = (1.0 / self.std).astype(np.float32)
 
     def normalize(self, observation: NDArray) -> NDArray[np.float32]:
-        """Returns the normalised, clipped observations (float32, same shape)."""
-        return normalize(observation, self.mean, self.std, self.clip)
+        """Returns the normalised, clipped observations (float32, same shape): the same values
+        as `hoic.policy.inference.normalize` with this mean and σ."""
+        out = np.subtract(observation, self._shift, dtype=np.float32)
+        out *= self._scale
+        return np.clip(out, -self.clip, self.clip, out=out)
 
     def state(self) -> dict[str, NDArray]:
         """Returns the arrays that define the normaliser (count as a 0-d array)."""
@@ -62,3 +72,4 @@ class RunningNormalizer:
         self.count = float(state["count"])
         self.mean = np.array(state["mean"], dtype=np.float64)
         self.m2 = np.array(state["m2"], dtype=np.float64)
+        self._refresh()

@@ -43,7 +43,54 @@ LOGGED_INFO = (
 ENDINGS = (*TERMINATION_REASONS, "nan", "warning", "terminated", "end_of_sequence")
 """Ways an episode ends; a segment counts each (``terminated``: an env that names no reason)."""
 
-_INFO_KEYS = tuple((key, f"info/{key}") for key in LOGGED_INFO)
+
+class _StepLog:
+    """Steps one env and sums its `LOGGED_INFO` values over the steps of a segment.
+
+    An unwrapped `HOImitationEnv` is stepped by `step_record`, whose record is summed as one
+    array (building and reading `step`'s info dict of ~40 entries cost ~12 µs of a ~400 µs
+    step); any other env by `step`, summing its info dict.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        self.env = env
+        self.ok_steps = 0  # steps with a record (not a simulation failure)
+        self.step_record = getattr(env, "step_record", None) if env is env.unwrapped else None
+        if self.step_record is None:
+            self.info_sums = dict.fromkeys(LOGGED_INFO, 0.0)
+            return
+        names = env.record_names
+        self.record_sums = np.zeros(len(names))
+        self.record_at = {key: names.index(key) for key in LOGGED_INFO if key in names}
+        # the curriculum sets the factor before a segment, never during it
+
+    def step(
+        self, action: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, str | None]:
+        """Steps the env; returns observation, reward, terminated, truncated and the
+        termination reason (None where the env names none)."""
+        if self.step_record is None:
+            obs, reward, term, trunc, info = self.env.step(action)
+            sums = self.info_sums
+            for key in LOGGED_INFO:
+                sums[key] += info.get(key, 0.0)
+            return obs, float(reward), bool(term), bool(trunc), info.get("termination")
+        obs, reward, term, trunc, reason, record = self.step_record(action)
+        if record is not None:
+            self.record_sums += record
+            self.ok_steps += 1
+        return obs, reward, term, trunc, reason
+
+    def sums(self) -> dict[str, float]:
+        """The summed values of every `LOGGED_INFO` key (0 for those the env never gave)."""
+        if self.step_record is None:
+            return self.info_sums
+        sums = dict.fromkeys(LOGGED_INFO, 0.0)
+        for key, at in self.record_at.items():
+            sums[key] = float(self.record_sums[at])
+        sums["compensation_factor"] = self.ok_steps * float(self.env.compensation_factor)
+        return sums
+
 
 EnvFactory = Callable[[], gym.Env]
 """Builds one env (picklable, e.g. a `functools.partial` of `HOImitationEnv`). A factory with a
@@ -162,40 +209,43 @@ class RolloutWorker:
         rng = iteration_generator(self.config.seed, iteration, self.index)
         std = float(np.exp(self.config.ppo.log_std))
         current = np.empty((m, obs_size), dtype=np.float32)
-        lengths = np.zeros(m)
-        returns = np.zeros(m)
+        lengths = [0] * m
+        returns = [0.0] * m
+        logs = [_StepLog(env) for env in envs]
         for k, env in enumerate(envs):
             curriculum = getattr(env.unwrapped, "set_curriculum_iteration", None)
             if curriculum is not None:
                 curriculum(iteration)
             current[k], _ = env.reset(seed=int(rng.integers(1 << 63)))
+        step_rewards = [0.0] * m
         for t in range(steps):
             observations[t] = current
             mean = self.mean(self.normalizer.normalize(current))
             action = mean + std * rng.standard_normal(mean.shape).astype(np.float32)
             actions[t] = action
-            for k, env in enumerate(envs):
-                obs, reward, term, trunc, info = env.step(action[k])
-                trunc = trunc and not term  # a failure is never bootstrapped
-                rewards[t, k] = float(reward)
+            for k, log in enumerate(logs):
+                obs, reward, term, trunc, reason = log.step(action[k])
+                step_rewards[k] = reward
                 lengths[k] += 1
                 returns[k] += reward
-                for key, name in _INFO_KEYS:
-                    stats[name] += info.get(key, 0.0)
                 if term or trunc:
+                    trunc = trunc and not term  # a failure is never bootstrapped
                     terminated[t, k], truncated[t, k] = term, trunc
-                    ending = info.get("termination") or "terminated"
-                    ending = ending if term else "end_of_sequence"
+                    ending = (reason or "terminated") if term else "end_of_sequence"
                     stats[f"end/{ending}"] += 1.0
                     stats["episodes"] += 1.0
                     stats["episode_length"] += lengths[k]
                     stats["episode_return"] += returns[k]
-                    lengths[k] = returns[k] = 0.0
+                    lengths[k], returns[k] = 0, 0.0
                     if trunc:
                         trunc_index.append((t, k))
                         trunc_obs.append(obs)
-                    obs, _ = env.reset()  # the env's generator, seeded above, goes on
+                    obs, _ = log.env.reset()  # the env's generator, seeded above, goes on
                 current[k] = obs
+            rewards[t] = step_rewards
+        for log in logs:
+            for key, value in log.sums().items():
+                stats[f"info/{key}"] += value
         stats["steps"] = float(steps * m)
         stats["seconds"] = time.perf_counter() - started
         return Segment(
