@@ -62,7 +62,6 @@ class _StepLog:
         names = env.record_names
         self.record_sums = np.zeros(len(names))
         self.record_at = {key: names.index(key) for key in LOGGED_INFO if key in names}
-        # the curriculum sets the factor before a segment, never during it
 
     def step(
         self, action: NDArray[np.float32]
@@ -88,6 +87,7 @@ class _StepLog:
         sums = dict.fromkeys(LOGGED_INFO, 0.0)
         for key, at in self.record_at.items():
             sums[key] = float(self.record_sums[at])
+        # the curriculum sets the factor before a segment, never during it
         sums["compensation_factor"] = self.ok_steps * float(self.env.compensation_factor)
         return sums
 
