@@ -14,7 +14,7 @@ import pytest
 from hoic.config import HandConfig, SceneConfig
 from hoic.data import load_sequence
 from hoic.data.bundled import bundled_sequences
-from hoic.envs.grip import GRIP_NONE, PUSH_OUT_DEPTH, GripProbe
+from hoic.envs.grip import GRIP_NONE, HELD_DRIFT, PUSH_OUT_DEPTH, GripProbe
 from hoic.evaluate.metrics import ground_truth_of
 from hoic.scene.build import Scene, build_scene
 from hoic.scene.state import frame_state, set_state
@@ -137,10 +137,41 @@ def test_an_env_start_closes_the_lifted_fingers_only_with_close_start():
     reference = dataclasses.replace(truth, hand_joints=lifted, gt={})
     gaps = {}
     for close in (False, True):
-        env = HOImitationEnv("box", reference, EnvConfig(push_out_start=True, close_start=close))
+        config = EnvConfig(push_out_start=True, close_start=close, fit_object_start=False)
+        env = HOImitationEnv("box", reference, config)
         env.reset(options={"frame": frame})
         gaps[close] = np.array([_distance(env.scene, f) for f in touching])
     off = gaps[False] > 5e-4
     assert off.sum() >= 2, gaps
     assert np.all(np.abs(gaps[True][off] + PUSH_OUT_DEPTH) < 3e-4), gaps
     assert np.all(gaps[True] <= gaps[False]), gaps
+
+
+def test_a_start_that_drops_the_object_fits_the_object_onto_the_hand():
+    """`EnvConfig.fit_object_start`: a box that the reference puts 10 mm beside the true grasp
+    falls from the pushed-out pose; the start moves it back onto the hand (within 2 mm of the
+    truth) and it stays. A start that holds is left as it was."""
+    from hoic.envs import EnvConfig, HOImitationEnv
+
+    truth = ground_truth_of(load_sequence(bundled_sequences("box")[0]))
+    frame, steps = 300, 75
+    starts = {}
+    for offset in ((0.0, 0.0, 0.0), (0.01, 0.0, 0.0), (0.0, 0.01, 0.0)):
+        position = truth.obj_pos.copy()
+        position[frame - 5 : frame + 5] += offset
+        reference = dataclasses.replace(truth, obj_pos=position, gt={})
+        for fit in (False, True):
+            config = EnvConfig(push_out_start=True, fit_object_start=fit)
+            env = HOImitationEnv("box", reference, config)
+            env.reset(options={"frame": frame})
+            data = env.scene.data
+            drift = env._push_out.drift(data, steps)
+            position = data.qpos[env.scene.index.object_qpos[:3]].copy()
+            starts[offset, fit] = data.qpos.copy(), position, drift
+    held = starts[(0.0, 0.0, 0.0), False][0]
+    np.testing.assert_array_equal(starts[(0.0, 0.0, 0.0), True][0], held)
+    for offset in ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0)):
+        assert starts[offset, False][2] >= HELD_DRIFT
+        _, position, drift = starts[offset, True]
+        assert drift < HELD_DRIFT
+        assert np.linalg.norm(position - truth.obj_pos[frame]) < 2e-3

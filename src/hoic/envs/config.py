@@ -318,6 +318,12 @@ class EnvConfig:
             a start on its pose leaves the object in the air, and each restart drops it again
             within a few frames (docs/fidelity.md). On by default, so policies trained before
             it existed refine with it.
+        fit_object_start: With `push_out_start`, where the start pose still drops the object
+            (it moves ≥ 2 cm while the hand holds the pose for 5 policy steps, checked on a
+            copy of the state: ~2 ms per start), try the object translated onto the hand
+            (≤ 12 mm, `GripProbe.start`) and keep it if it drops less: the tracker's object
+            pose, not its hand, is what fails such starts (docs/fidelity.md). Starts that hold
+            are unchanged. On by default, like `close_start`.
         smoothing_window: The reference is the input smoothed by a Savitzky–Golay filter over
             this many frames (odd; 1: the input as it is, the authors'), centred on each frame:
             the look-ahead takes out the tracker's jitter (`hoic.envs.reference`). A stream
@@ -349,6 +355,7 @@ class EnvConfig:
     observation_bound: float = 1e4
     push_out_start: bool = False
     close_start: bool = True
+    fit_object_start: bool = True
     smoothing_window: int = 1
     smoothing_order: int = 2
     finger_smoothing_window: int | None = None

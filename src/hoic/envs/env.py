@@ -64,6 +64,9 @@ _RESET_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 PROFILE_STAGES = ("contacts", "qp", "reward", "observation")
 """The stages of the compiled post-step (`kernels.post_step`), in order."""
 
+_HOLD_STEPS = 5
+"""Policy steps of a start's hold check (`EnvConfig.fit_object_start`)."""
+
 _NO_RESIDUAL = ("residual_force", "residual_torque", "residual_score")
 """Record entries left out of `info` without compensation (there is no physics reward)."""
 
@@ -489,7 +492,14 @@ class HOImitationEnv(gym.Env):
         data.qvel[self._obj_qvel] = ref.obj_qvel[s]
         mujoco.mj_kinematics(model, data)  # poses for the observation; mj_step does the rest
         if self._push_out is not None:
-            self._push_out.push_out(data, index.finger_qpos, self.config.close_start)
+            config = self.config
+            self._push_out.start(
+                data,
+                index.finger_qpos,
+                close=config.close_start,
+                fit_object=config.fit_object_start,
+                nstep=_HOLD_STEPS * config.substeps,
+            )
         data.ctrl[:26] = data.qpos[:26]
         body = self._obj
         out.velocity_state[:3], out.velocity_state[3:] = kernels.object_com_velocity(

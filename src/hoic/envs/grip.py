@@ -10,7 +10,10 @@ unit joint-space vector Jᵀn/‖Jᵀn‖ (n: the direction into the object at t
 point's Jacobian over the finger's 4 joints) that moves the point into the object fastest; its
 weight falls linearly to 0 at `GRIP_NONE`. `ActionConfig.grip` scales it into the PD targets.
 The same gradient lifts fingers that a tracker sank deep into the object
-(`GripProbe.push_out`), where an episode starts (`EnvConfig.push_out_start`).
+(`GripProbe.push_out`), where an episode starts (`EnvConfig.push_out_start`). Where the
+tracker put the object itself beside the grasp, so that even the pushed-out and closed pose
+drops it, `GripProbe.start` moves the object onto the hand instead
+(`EnvConfig.fit_object_start`).
 """
 
 from __future__ import annotations
@@ -36,7 +39,18 @@ PUSH_OUT_DEPTH = 5e-4
 """Depth (m) down to which `GripProbe.push_out` lifts a finger that sinks deeper into the
 object. A held grasp's own fingers sit a fraction of a millimetre deep; lifting those clear
 would release the object exactly where the simulation restarts."""
+HELD_DRIFT = 0.02
+"""Displacement (m) of the object, while the hand holds a start pose for a few policy steps,
+from which the start counts as dropping it (a held object moves by millimetres; a dropped one
+falls ~5 cm in 0.1 s)."""
+FIT_LIMIT = 0.012
+"""Largest translation (m) of the object that `GripProbe.fit_object` applies (a few times the
+tracker's mean object error of ~4 mm)."""
+FIT_DAMPING = 0.05
+"""Damping of the object fit's Gauss–Newton step: with one or two segments near the object it
+keeps the translation small along the directions they do not fix."""
 
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _SEGMENTS = len(C.SEGMENTS)
 _JOINTS = C.NUM_FINGER_JOINTS // len(C.FINGERS)
 _PALM_GEOMS = len(C.PALM_GEOMS)
@@ -56,20 +70,35 @@ class GripProbe:
         self._object_geoms = index.object_geoms
         self._dofs = index.hand_dofs[6:].reshape(len(C.FINGERS), _JOINTS)
         self._joints = index.hand_joints[6:].reshape(len(C.FINGERS), _JOINTS)
+        self._palm_geoms = index.hand_geoms[:_PALM_GEOMS]
+        self._object_position = index.object_qpos[:3]
+        self._object_body = int(index.object_body)
+        self._hand_qpos = index.hand_qpos
         self._fromto = np.zeros(6)
         self._jacobian = np.zeros((3, model.nv))
+        self._state = np.empty(mujoco.mj_stateSize(model, _STATE))
+        self._scratch: mujoco.MjData | None = None
+
+    def _closest(
+        self, data: mujoco.MjData, geoms: NDArray[np.int64]
+    ) -> tuple[float, FloatArray | None, int]:
+        """The smallest signed distance (m, < `GRIP_NONE`) of `geoms` to the object, with its
+        nearest points (6,) and geom (None and −1 when all are farther)."""
+        model, fromto = self._model, self._fromto
+        best, best_fromto, best_geom = GRIP_NONE, None, -1
+        for geom in geoms:
+            for other in self._object_geoms:
+                distance = mujoco.mj_geomDistance(model, data, geom, other, GRIP_NONE, fromto)
+                if distance < best:
+                    best, best_fromto, best_geom = distance, fromto.copy(), int(geom)
+        return best, best_fromto, best_geom
 
     def _nearest(self, data: mujoco.MjData, finger: int) -> tuple[float, FloatArray | None]:
         """The finger's signed distance to the object (m, < `GRIP_NONE`) and the joint-space
         gradient Jᵀn by which moving its joints presses its nearest point in (None when it is
         farther, touching exactly, or cannot press in); `mj_comPos` must be current."""
-        model, fromto = self._model, self._fromto
-        best, best_fromto, best_geom = GRIP_NONE, None, -1
-        for geom in self._finger_geoms[finger]:
-            for other in self._object_geoms:
-                distance = mujoco.mj_geomDistance(model, data, geom, other, GRIP_NONE, fromto)
-                if distance < best:
-                    best, best_fromto, best_geom = distance, fromto.copy(), int(geom)
+        model = self._model
+        best, best_fromto, best_geom = self._closest(data, self._finger_geoms[finger])
         if best_fromto is None or abs(best) < 1e-6:
             return best, None
         into = (best_fromto[3:] - best_fromto[:3]) / best  # towards the inside either way
@@ -128,3 +157,93 @@ class GripProbe:
                     data.qpos[joints] = start
                     mujoco.mj_kinematics(model, data)
                     break
+
+    def fit_object(self, data: mujoco.MjData, rounds: int = 3) -> None:
+        """Translates the object so that the palm and each finger near it (within `GRIP_NONE`)
+        touch it at `PUSH_OUT_DEPTH` as nearly as possible (damped Gauss–Newton on their signed
+        distances, at most `FIT_LIMIT` in all; needs two of them near the object), and updates
+        the kinematics.
+
+        Args:
+            data: The state to change (after `mj_kinematics`).
+            rounds: Steps (each linearises the distances anew).
+        """
+        model, position = self._model, self._object_position
+        start = data.qpos[position].copy()
+        groups = [*self._finger_geoms, self._palm_geoms]
+        for _ in range(rounds):
+            rows, gaps = [], []
+            for geoms in groups:
+                distance, fromto, _ = self._closest(data, geoms)
+                if fromto is None or abs(distance) < 1e-6:
+                    continue
+                rows.append(
+                    (fromto[3:] - fromto[:3]) / distance
+                )  # moving the object along it deepens the contact
+                gaps.append(distance + PUSH_OUT_DEPTH)
+            if len(rows) < 2:
+                return
+            into, gap = np.array(rows), np.array(gaps)
+            step = -np.linalg.solve(into.T @ into + FIT_DAMPING * np.eye(3), into.T @ gap)
+            moved = data.qpos[position] + step - start
+            length = float(np.linalg.norm(moved))
+            if length > FIT_LIMIT:
+                moved *= FIT_LIMIT / length
+            data.qpos[position] = start + moved
+            mujoco.mj_kinematics(model, data)
+            if float(np.linalg.norm(step)) < 2e-4:
+                return
+
+    def drift(self, data: mujoco.MjData, nstep: int) -> float:
+        """How far (m) the object moves in `nstep` simulator steps from the state in `data`
+        while the hand's servos hold its pose and nothing else acts (on a copy; `data` stays).
+        Infinite where the copy's state stops being finite."""
+        model = self._model
+        if self._scratch is None:
+            self._scratch = mujoco.MjData(model)
+        scratch = self._scratch
+        mujoco.mj_getState(model, data, self._state, _STATE)
+        mujoco.mj_setState(model, scratch, self._state, _STATE)
+        scratch.ctrl[: len(self._hand_qpos)] = scratch.qpos[self._hand_qpos]
+        scratch.xfrc_applied[:] = 0.0
+        before = data.xpos[self._object_body].copy()
+        mujoco.mj_step(model, scratch, nstep=nstep)
+        mujoco.mj_kinematics(model, scratch)
+        after = scratch.xpos[self._object_body]
+        return float(np.linalg.norm(after - before)) if np.all(np.isfinite(after)) else np.inf
+
+    def start(
+        self,
+        data: mujoco.MjData,
+        qpos: NDArray[np.int64],
+        close: bool,
+        fit_object: bool,
+        nstep: int,
+    ) -> None:
+        """Prepares a start pose: `push_out` (with `close`); then, with `fit_object`, where that
+        pose drops the object (`drift` over `nstep` steps ≥ `HELD_DRIFT`), the same from the
+        pose with the object fitted onto the hand (`fit_object`), kept if the object drifts
+        less from it. A start that holds is left as `push_out` made it.
+
+        Args:
+            data: The reference pose (after `mj_kinematics`), changed in place.
+            qpos: The `qpos` addresses of the 20 finger joints.
+            close: `push_out`'s ``close``.
+            fit_object: Try the object fitted onto the hand where the pose drops it.
+            nstep: Simulator steps of the hold check (a few policy steps).
+        """
+        given = data.qpos.copy() if fit_object else None
+        self.push_out(data, qpos, close)
+        if given is None:
+            return
+        dropped = self.drift(data, nstep)
+        if dropped < HELD_DRIFT:
+            return
+        pushed = data.qpos.copy()
+        data.qpos[:] = given
+        mujoco.mj_kinematics(self._model, data)
+        self.fit_object(data)
+        self.push_out(data, qpos, close)
+        if self.drift(data, nstep) >= dropped:
+            data.qpos[:] = pushed
+            mujoco.mj_kinematics(self._model, data)

@@ -33,10 +33,10 @@ FIELDS_ADDED_LATER: dict[str, Any] = {
 }
 """Env settings added after the format's first version, with the values that applied to the
 policies written before them: a file that lacks one was trained with that value, whatever
-today's default. Left out on purpose: `EnvConfig.bridge_frames` and `EnvConfig.close_start`,
-which decide how a refinement bridges lost frames and where it restarts, not what the policy
-learned; a file without them refines with today's defaults (docs/refine.md, docs/fidelity.md
-§5b)."""
+today's default. Left out on purpose: `EnvConfig.bridge_frames`, `EnvConfig.close_start` and
+`EnvConfig.fit_object_start`, which decide how a refinement bridges lost frames and where it
+restarts, not what the policy learned; a file without them refines with today's defaults
+(docs/refine.md, docs/fidelity.md §5b)."""
 
 
 def _with_fields_added_later(env: dict[str, Any], added: dict[str, Any]) -> dict[str, Any]:
