@@ -196,12 +196,17 @@ def _starts(env: EnvConfig, trained_closed: bool) -> str:
     policy file records `close_start`, so its training started that way too)."""
     if not env.push_out_start:
         return "on the reference pose as it is"
-    closed = ""
+    closed = fitted = ""
     if env.close_start:
         closed = ", fingers near the object but off it closed onto it (`close_start`" + (
             ")" if trained_closed else "; added after training, which started without it)"
         )
-    return f"fingers sunk into the object lifted out to 0.5 mm (`push_out_start`){closed}"
+    if env.fit_object_start:
+        fitted = (
+            ", and where that pose still drops the object, the object fitted onto the hand "
+            "(`fit_object_start`; added after training)"
+        )
+    return f"fingers sunk into the object lifted out to 0.5 mm (`push_out_start`){closed}{fitted}"
 
 
 def model_card(policies: dict[str, Policy], benchmark: Path, table2: dict[str, Any] | None) -> str:
