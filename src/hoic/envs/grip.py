@@ -177,14 +177,14 @@ class GripProbe:
                 distance, fromto, _ = self._closest(data, geoms)
                 if fromto is None or abs(distance) < 1e-6:
                     continue
-                rows.append(
-                    (fromto[3:] - fromto[:3]) / distance
-                )  # moving the object along it deepens the contact
+                into = (fromto[3:] - fromto[:3]) / distance  # the object moved along it sinks in
+                rows.append(into)
                 gaps.append(distance + PUSH_OUT_DEPTH)
             if len(rows) < 2:
                 return
-            into, gap = np.array(rows), np.array(gaps)
-            step = -np.linalg.solve(into.T @ into + FIT_DAMPING * np.eye(3), into.T @ gap)
+            jacobian, gap = np.array(rows), np.array(gaps)  # d(distance)/d(translation)
+            normal = jacobian.T @ jacobian + FIT_DAMPING * np.eye(3)
+            step = -np.linalg.solve(normal, jacobian.T @ gap)
             moved = data.qpos[position] + step - start
             length = float(np.linalg.norm(moved))
             if length > FIT_LIMIT:
