@@ -30,8 +30,18 @@ def normalize(
 ) -> NDArray[np.float32]:
     """(o − μ)/σ clipped to ± clip, in float32 (the one normalisation of training and
     inference)."""
-    out = np.asarray(observation, dtype=np.float32) - mean.astype(np.float32)
-    out *= (1.0 / std).astype(np.float32)
+    return normalize_scaled(
+        observation, mean.astype(np.float32), (1.0 / std).astype(np.float32), clip
+    )
+
+
+def normalize_scaled(
+    observation: NDArray, shift: FloatArray, scale: FloatArray, clip: float
+) -> NDArray[np.float32]:
+    """`normalize` with μ and 1/σ already in float32 (`shift`, `scale`), for a caller that
+    normalises often with the same statistics."""
+    out = np.subtract(observation, shift, dtype=np.float32)
+    out *= scale
     return np.clip(out, -clip, clip, out=out)
 
 

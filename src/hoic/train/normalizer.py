@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from hoic.policy.inference import normalize_scaled
+
 FloatArray = NDArray[np.float64]
 
 
@@ -59,9 +61,7 @@ class RunningNormalizer:
     def normalize(self, observation: NDArray) -> NDArray[np.float32]:
         """Returns the normalised, clipped observations (float32, same shape): the same values
         as `hoic.policy.inference.normalize` with this mean and σ."""
-        out = np.subtract(observation, self._shift, dtype=np.float32)
-        out *= self._scale
-        return np.clip(out, -self.clip, self.clip, out=out)
+        return normalize_scaled(observation, self._shift, self._scale, self.clip)
 
     def state(self) -> dict[str, NDArray]:
         """Returns the arrays that define the normaliser (count as a 0-d array)."""
