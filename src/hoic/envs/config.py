@@ -320,7 +320,7 @@ class EnvConfig:
             it existed refine with it.
         fit_object_start: With `push_out_start`, where the start pose still drops the object
             (it moves ≥ 2 cm while the hand holds the pose for 5 policy steps, checked on a
-            copy of the state: ~2 ms per start), try the object translated onto the hand
+            copy of the state: 1.3 ms per check), try the object translated onto the hand
             (≤ 12 mm, `GripProbe.start`) and keep it if it drops less: the tracker's object
             pose, not its hand, is what fails such starts (docs/fidelity.md). Starts that hold
             are unchanged. On by default, like `close_start`.
